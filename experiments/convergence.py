@@ -1,0 +1,511 @@
+"""Accuracy against cost: error against resolution and against wall time on cases with a known answer.
+
+Cases (``--cases``):
+
+* ``upsetting-2d``: frictionless plane-strain upsetting of a 0.2 m square Al 6061 block at 20 m/s. Error: the
+  RMS relative error of the upper-die force against the exact homogeneous elastic-plastic plane-strain
+  solution (``plane_strain_force(elastic=True)``) over 5-20 % height reduction, sampled at every step. Below
+  5 % the speed ramp's elastic ringing dominates; it does not shrink with ``dx`` (its period is set by the
+  block height), so it is reported apart, as ``err_0_20`` (the RMS force error over 0-20 % over the RMS
+  reference force). Beyond about 22 % the square lattice pairs into columns (README, upsetting), so the
+  runs stop at 21 %.
+* ``upsetting-3d``: the same for a 0.12 m cylinder against the exact axisymmetric solution
+  (``axisymmetric_force``) on the lattice's actual cross-section.
+* ``plate``: the oscillating cantilever plate (Gray et al. 2001). Error: the period (twice the tip's first
+  return through its rest position) against thin-plate theory, ``T = 0.2541 s``.
+* ``press-2d``: a force-driven forging (the ``press-2d`` scene, 3 ms, friction 0.2) with no closed-form
+  answer. Error: the RMS of the upper die's travel against time, relative to the RMS travel of the
+  reference, a baseline run at a finer spacing than any in the study.
+
+For each case a baseline (float32, Wendland C2, the case's artificial viscosity and stress, skin 0.3 dx)
+runs at every spacing of its ladder; then one factor at a time changes: float64, the cubic spline kernel,
+artificial viscosity switched off, artificial stress toggled (on for the forging cases, off for the plate,
+which has it on by default), and the neighbour-list skin (0.1 dx and 1.0 dx). The skin changes how often the
+list is rebuilt and how many candidate pairs each step visits; it does not change what is computed, so its
+error must equal the baseline's to round-off.
+
+Wall time is the timed run alone: each setting first runs one chunk of the same shape to compile, then the
+whole run is timed (``RunResult.wall_time_s``), and the compile time is reported apart. The convergence
+order is the least-squares slope of log(error) against log(dx) over each setting's ladder. Float64 runs in
+a separate process (``--x64``), since ``jax_enable_x64`` must be set before any array is made.
+
+Writes ``experiments/results/convergence.json`` and ``convergence.png`` (error against wall time per case,
+with the Pareto front: the runs no other run beats on both error and wall time)::
+
+    nice -n 10 python experiments/convergence.py                      # the full study
+    python experiments/convergence.py --quick                         # smoke: upsetting-2d, two coarse runs
+    python experiments/convergence.py --cases plate press-2d          # a selection
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+RESULTS = pathlib.Path(__file__).resolve().parent / "results"
+
+
+@dataclasses.dataclass(frozen=True)
+class Setting:
+    """One point of the one-factor-at-a-time design. ``None`` keeps the case's default for that term."""
+
+    name: str
+    x64: bool = False
+    kernel: str = "wendland_c2"
+    viscosity: bool | None = None
+    stress: bool | None = None
+    skin: float = 0.3  # in units of dx
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """A convergence case: ``scene`` with ``overrides``, the spacing ladders by number of cells ``n`` across
+    ``size`` (``dx = size / n``), and the case's defaults for artificial viscosity and stress."""
+
+    name: str
+    scene: str
+    size: float
+    ladder: tuple[int, ...]  # the baseline's resolutions
+    variant_ladder: tuple[int, ...]  # float64, kernel, viscosity, stress
+    skin_ladder: tuple[int, ...]
+    overrides: dict
+    viscosity: bool
+    stress: bool
+    reference_n: int | None = None  # a finer baseline run that is the reference (no analytic answer)
+
+
+CASES = {
+    "upsetting-2d": Case(
+        "upsetting-2d",
+        "upsetting-2d",
+        0.2,
+        (10, 20, 30, 40),
+        (10, 30),
+        (30,),
+        {"reduction": 0.21, "speed": 20.0, "alpha": 0.5, "h_factor": 1.5},
+        viscosity=True,
+        stress=False,
+    ),
+    "upsetting-3d": Case(
+        "upsetting-3d",
+        "upsetting-3d",
+        0.12,
+        (6, 8, 10, 12),
+        (6, 10),
+        (),
+        {"reduction": 0.21, "speed": 20.0, "alpha": 0.5, "h_factor": 1.3},
+        viscosity=True,
+        stress=False,
+    ),
+    "plate": Case(
+        "plate",
+        "oscillating-plate",
+        0.02,
+        (4, 6, 8),
+        (4, 6),
+        (),
+        {"periods": 0.8},
+        viscosity=True,
+        stress=True,
+    ),
+    "press-2d": Case(
+        "press-2d",
+        "press-2d",
+        0.1,
+        (10, 15, 20, 30),
+        (10, 30),
+        (),
+        {"duration": 3e-3},
+        viscosity=True,
+        stress=False,
+        reference_n=50,
+    ),
+}
+
+SETTINGS = (
+    Setting("baseline"),
+    Setting("float64", x64=True),
+    Setting("cubic spline", kernel="cubic_spline"),
+    Setting("no viscosity", viscosity=False),
+    Setting("stress toggled"),  # resolved per case by ``setting_terms``
+    Setting("skin 0.1 dx", skin=0.1),
+    Setting("skin 1.0 dx", skin=1.0),
+)
+TARGETS = (0.10, 0.05, 0.02, 0.01)
+N_CHUNKS = 4
+
+
+def setting_terms(case: Case, setting: Setting) -> tuple[bool, bool]:
+    """(artificial viscosity, artificial stress) for ``setting`` in ``case``."""
+    viscosity = case.viscosity if setting.viscosity is None else setting.viscosity
+    stress = (not case.stress) if setting.name == "stress toggled" else case.stress
+    return viscosity, stress
+
+
+def setting_label(case: Case, setting: Setting) -> str:
+    if setting.name == "stress toggled":
+        return "artificial stress " + ("off" if case.stress else "on")
+    return setting.name
+
+
+def plan(case: Case, quick: bool) -> list[tuple[Setting, int]]:
+    """The (setting, n) runs of ``case``: the baseline ladder, the variants' ladders, the reference run."""
+    if quick:
+        return [(SETTINGS[0], n) for n in case.ladder[:2]] + [(SETTINGS[1], case.ladder[0])]
+    runs = [(SETTINGS[0], n) for n in case.ladder]
+    for s in SETTINGS[1:]:
+        ladder = case.skin_ladder if s.name.startswith("skin") else case.variant_ladder
+        runs += [(s, n) for n in ladder]
+    if case.reference_n is not None:
+        runs.append((SETTINGS[0], case.reference_n))
+    return runs
+
+
+def build(case: Case, setting: Setting, n: int):
+    import jaxforge as jf
+
+    dx = case.size / n
+    overrides = dict(case.overrides, dx=dx, kernel=setting.kernel)
+    s = jf.build_scene(case.scene, **overrides)
+    viscosity, stress = setting_terms(case, setting)
+    config = s.config.replace(artificial_viscosity=viscosity, artificial_stress=stress, skin=setting.skin * dx)
+    return s._replace(config=config), dx
+
+
+def timed_run(setup):
+    """Compile with one chunk of the run's shape, then time the whole run.
+
+    Returns (RunResult, compile time [s], steps run, process CPU time of the timed run [s]). The step count is
+    rounded up to whole chunks, so that every chunk has the compiled shape."""
+    import jaxforge as jf
+
+    n_saves = -(-setup.n_steps // setup.save_every)
+    chunk = -(-n_saves // N_CHUNKS)
+    n_steps = N_CHUNKS * chunk * setup.save_every
+    kw = dict(save_every=setup.save_every, chunk_saves=chunk, capacity_multiplier=2.0)
+    t0 = time.perf_counter()
+    jf.simulate(setup.config, setup.params, setup.state, n_steps=chunk * setup.save_every, **kw)
+    warm = time.perf_counter() - t0
+    cpu0 = time.process_time()
+    r = jf.simulate(setup.config, setup.params, setup.state, n_steps=n_steps, **kw)
+    return r, max(warm - r.wall_time_s / N_CHUNKS, 0.0), n_steps, time.process_time() - cpu0
+
+
+def rms(a) -> float:
+    return float(np.sqrt(np.mean(np.square(a))))
+
+
+def measure_upsetting(setup, r) -> dict:
+    import jaxforge as jf
+    from jaxforge.scenes.upsetting import axisymmetric_force, plane_strain_force
+
+    info, tr = setup.info, r.trajectory
+    dim = info["dim"]
+    stroke = -tr.die_offset[:, 1, dim - 1]
+    force = tr.die_force[:, 1, dim - 1]
+    mat = jf.al6061()
+    if dim == 2:
+        ref = plane_strain_force(mat, info["width_lattice"], info["height"], stroke, elastic=True)
+    else:
+        ref = axisymmetric_force(mat, info["width_lattice"], info["height"], stroke)
+    red = stroke / info["height"]
+    win = (red >= 0.05) & (red <= 0.20)
+    full = red <= 0.20
+    rel = force[win] / ref[win] - 1.0
+    return {
+        "error": rms(rel),
+        "max_err_5_20": float(np.max(np.abs(rel))),
+        "mean_err_5_20": float(np.mean(rel)),
+        "err_0_20": rms(force[full] - ref[full]) / rms(ref[full]),
+        "max_reduction": float(red.max()),
+    }
+
+
+def measure_plate(setup, r) -> dict:
+    from jaxforge.scenes.validation import zero_crossings
+
+    tip = np.asarray(setup.info["tip_particles"])
+    frames = r.trajectory.frames
+    y = frames["x"][:, tip, 1].mean(1) - np.asarray(setup.state.x)[tip, 1].mean()
+    crossings = zero_crossings(frames["t"], y)
+    t_th = setup.info["period_theory"]
+    if not crossings.size:
+        return {"error": float("nan"), "period": float("nan"), "period_theory": t_th}
+    period = 2.0 * float(crossings[0])
+    return {"error": abs(period / t_th - 1.0), "period": period, "period_theory": t_th}
+
+
+def measure_press(setup, r) -> dict:
+    """The upper die's travel on a fixed grid of 200 times (the error is taken against the reference later)."""
+    tr = r.trajectory
+    t_end = float(setup.n_steps * setup.params.dt)
+    times = np.linspace(0.0, t_end, 201)[1:]
+    travel = np.interp(times, tr.die_t, -tr.die_offset[:, 1, 1])
+    return {"times": times.tolist(), "travel": travel.tolist(), "final_travel": float(travel[-1])}
+
+
+MEASURE = {"upsetting-2d": measure_upsetting, "upsetting-3d": measure_upsetting, "plate": measure_plate}
+MEASURE["press-2d"] = measure_press
+
+
+def run_one(case: Case, setting: Setting, n: int) -> dict:
+    import jax
+
+    setup, dx = build(case, setting, n)
+    viscosity, stress = setting_terms(case, setting)
+    row = {
+        "case": case.name,
+        "setting": setting_label(case, setting),
+        "n": n,
+        "dx": dx,
+        "dtype": str(np.dtype(setup.state.x.dtype)),
+        "kernel": setting.kernel,
+        "artificial_viscosity": viscosity,
+        "artificial_stress": stress,
+        "skin_dx": setting.skin,
+        "particles": int(setup.state.x.shape[0]),
+        "reference": False,
+    }
+    if jax.config.jax_enable_x64 != setting.x64:
+        raise RuntimeError(f"setting {setting.name!r} needs jax_enable_x64={setting.x64}; run it with --x64")
+    try:
+        r, compile_s, n_steps, cpu_s = timed_run(setup)
+    except Exception as e:  # a setting that blows up is a result, recorded with its message
+        row.update(failed=f"{type(e).__name__}: {e}")
+        print(f"  {case.name:13s} {row['setting']:20s} n={n:3d} FAILED: {row['failed']}", flush=True)
+        return row
+    row.update(
+        steps=n_steps,
+        wall_s=r.wall_time_s,
+        cpu_s=cpu_s,
+        compile_s=compile_s,
+        reallocations=r.n_reallocations,
+        particle_steps_per_s=n_steps * row["particles"] / r.wall_time_s,
+        max_penetration_dx=float(r.state.diag.max_penetration) / dx,
+    )
+    row.update(MEASURE[case.name](setup, r))
+    print(
+        f"  {case.name:13s} {row['setting']:20s} n={n:3d} N={row['particles']:5d} steps={n_steps:6d} "
+        f"error={row.get('error', float('nan')):.4g} wall={r.wall_time_s:6.2f} s compile={compile_s:5.1f} s "
+        f"realloc={r.n_reallocations}",
+        flush=True,
+    )
+    return row
+
+
+def run_rows(cases: list[Case], quick: bool, x64: bool) -> list[dict]:
+    rows = []
+    for case in cases:
+        for setting, n in plan(case, quick):
+            if setting.x64 == x64:
+                rows.append(run_one(case, setting, n))
+    return rows
+
+
+def press_errors(rows: list[dict]) -> None:
+    """Fill ``error`` of the press runs: RMS travel difference against the reference run over its RMS travel.
+
+    The reference is the finest float32 baseline run (``reference_n``; with ``--quick``, the finer of the two).
+    """
+    base = [r for r in rows if r["case"] == "press-2d" and r["setting"] == "baseline" and "travel" in r]
+    ref = [max(base, key=lambda r: r["n"])] if base else []
+    for r in ref:
+        r["reference"] = True
+    for row in rows:
+        if row["case"] != "press-2d" or "travel" not in row:
+            continue
+        if not ref:
+            row["error"] = float("nan")
+            continue
+        t_ref, x_ref = np.asarray(ref[0]["times"]), np.asarray(ref[0]["travel"])
+        x = np.interp(t_ref, row["times"], row["travel"])
+        row["error"] = 0.0 if row["reference"] else rms(x - x_ref) / rms(x_ref)
+        row["reference_n"] = ref[0]["n"]
+
+
+def convergence_order(points: list[tuple[float, float]]) -> float | None:
+    """Least-squares slope of log(error) against log(dx); ``None`` with fewer than two usable points."""
+    pts = [(dx, e) for dx, e in points if np.isfinite(e) and e > 0]
+    if len(pts) < 2:
+        return None
+    dx, e = np.log(np.asarray(pts)).T
+    return float(np.polyfit(dx, e, 1)[0])
+
+
+def pareto_front(points: list[tuple[float, float]]) -> list[int]:
+    """Indices of the points (wall time, error) that no other point beats on both, by increasing wall time."""
+    order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
+    front, best = [], float("inf")
+    for i in order:
+        if np.isfinite(points[i][1]) and points[i][1] < best:
+            front.append(i)
+            best = points[i][1]
+    return front
+
+
+def summarise(rows: list[dict]) -> dict:
+    """Per case: the convergence order of each setting, the Pareto front, and the cheapest run per target."""
+    out = {}
+    for case in dict.fromkeys(r["case"] for r in rows):
+        done = [r for r in rows if r["case"] == case and "error" in r and not r["reference"]]
+        orders = {}
+        for setting in dict.fromkeys(r["setting"] for r in done):
+            pts = [(r["dx"], r["error"]) for r in done if r["setting"] == setting]
+            orders[setting] = {"order": convergence_order(pts), "points": len(pts)}
+        front = pareto_front([(r["wall_s"], r["error"]) for r in done])
+        picks = {}
+        for target in TARGETS:
+            ok = [r for r in done if r["error"] <= target]
+            if ok:
+                best = min(ok, key=lambda r: r["wall_s"])
+                picks[f"{target:g}"] = {k: best[k] for k in ("setting", "n", "dx", "particles", "error", "wall_s")}
+        out[case] = {
+            "orders": orders,
+            "pareto": [{k: done[i][k] for k in ("setting", "n", "error", "wall_s")} for i in front],
+            "cheapest_for_error": picks,
+        }
+    return out
+
+
+def plot(rows: list[dict], path: pathlib.Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    fig, axes = plt.subplots(1, len(cases), figsize=(5.2 * len(cases), 4.4), squeeze=False)
+    markers = dict(zip([s.name for s in SETTINGS], "os^vDx+"))
+    for ax, case in zip(axes[0], cases):
+        done = [r for r in rows if r["case"] == case and np.isfinite(r.get("error", np.nan)) and not r["reference"]]
+        done = [r for r in done if r["error"] > 0]
+        for setting in dict.fromkeys(r["setting"] for r in done):
+            rs = sorted((r for r in done if r["setting"] == setting), key=lambda r: r["wall_s"])
+            key = "stress toggled" if setting.startswith("artificial stress") else setting
+            ax.loglog(
+                [r["wall_s"] for r in rs], [r["error"] for r in rs], marker=markers.get(key, "o"), ms=5, label=setting
+            )
+        front = pareto_front([(r["wall_s"], r["error"]) for r in done])
+        ax.loglog(
+            [done[i]["wall_s"] for i in front],
+            [done[i]["error"] for i in front],
+            "k-",
+            lw=2.5,
+            alpha=0.3,
+            label="Pareto front",
+            drawstyle="steps-post",
+        )
+        ax.set(xlabel="wall time of the run [s] (compile apart)", ylabel="relative error", title=case)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Error against wall time (2-core CPU, shared: wall times are noisy)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def run_x64_process(names: list[str], quick: bool) -> list[dict]:
+    """Run the float64 settings in a child process with ``--x64`` and return its rows."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = pathlib.Path(tmp) / "rows.json"
+        cmd = [sys.executable, str(pathlib.Path(__file__).resolve()), "--x64", "--rows-out", str(out)]
+        cmd += ["--cases", *names] + (["--quick"] if quick else [])
+        subprocess.run(cmd, check=True)
+        return json.loads(out.read_text())
+
+
+def engine_info() -> dict:
+    """Which engine ran: the imported package's path, the repository's HEAD, and whether any of the package's
+    ``.py`` files differs from HEAD (others edit the shared tree; a snapshot of HEAD can run instead)."""
+    import jaxforge
+
+    pkg = pathlib.Path(jaxforge.__file__).resolve().parent
+    repo = pathlib.Path(__file__).resolve().parents[1]
+
+    def git(*args):
+        return subprocess.run(["git", "-C", str(repo), *args], capture_output=True, text=True).stdout
+
+    differs = []
+    for f in sorted(pkg.rglob("*.py")):
+        rel = "jaxforge/" + f.relative_to(pkg).as_posix()
+        if git("show", f"HEAD:{rel}") != f.read_text():
+            differs.append(rel)
+    return {"jaxforge": str(pkg), "git_head": git("rev-parse", "HEAD").strip(), "differs_from_head": differs}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="smoke mode: baseline at two coarse spacings, float64 once")
+    ap.add_argument("--cases", nargs="+", default=None, help=f"cases to run, from {list(CASES)} (default: all)")
+    ap.add_argument("--x64", action="store_true", help="run only the float64 runs, in float64 (used internally)")
+    ap.add_argument("--rows-out", type=pathlib.Path, help="with --x64: write the rows here instead of the results")
+    a = ap.parse_args(argv)
+    names = a.cases or (["upsetting-2d"] if a.quick else list(CASES))
+    unknown = [c for c in names if c not in CASES]
+    if unknown:
+        raise ValueError(f"unknown cases {unknown}; known cases: {list(CASES)}")
+    if a.rows_out is not None and not a.x64:
+        raise ValueError("--rows-out is for the float64 child process; use it with --x64")
+
+    import jax
+
+    if a.x64:
+        jax.config.update("jax_enable_x64", True)
+    cases = [CASES[c] for c in names]
+    t0 = time.perf_counter()
+    load0 = os.getloadavg()[0]
+    print(f"{'float64' if a.x64 else 'float32'} runs, cases {names}", flush=True)
+    rows = run_rows(cases, a.quick, a.x64)
+    if a.x64:
+        if a.rows_out is not None:
+            a.rows_out.write_text(json.dumps(rows))
+            return
+    else:
+        rows += run_x64_process(names, a.quick)
+    press_errors(rows)
+    total = time.perf_counter() - t0
+    summary = summarise(rows)
+
+    print("\ncase          setting              order  points")
+    for case, s in summary.items():
+        for setting, o in s["orders"].items():
+            order = "  -  " if o["order"] is None else f"{o['order']:5.2f}"
+            print(f"{case:13s} {setting:20s} {order}  {o['points']}")
+    print("\ncheapest run reaching each error:")
+    for case, s in summary.items():
+        for target, p in s["cheapest_for_error"].items():
+            print(
+                f"  {case:13s} <= {float(target):4.0%}: {p['setting']:20s} n={p['n']:3d} "
+                f"error={p['error']:.3g} wall={p['wall_s']:.2f} s"
+            )
+    print(f"\ntotal {total:.0f} s (1-min load average at start {load0:.1f}, at end {os.getloadavg()[0]:.1f})")
+
+    import platform
+
+    result = {
+        "command": "python experiments/convergence.py " + " ".join(sys.argv[1:] if argv is None else argv),
+        "total_s": total,
+        "load_avg_1min": [load0, os.getloadavg()[0]],
+        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(), "jax": jax.__version__},
+        "engine": engine_info(),
+        "note": "wall times measured on a shared 2-core CPU under load; compile time apart",
+        "summary": summary,
+        "rows": rows,
+    }
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    tag = "convergence_quick" if a.quick else "convergence"
+    (RESULTS / f"{tag}.json").write_text(json.dumps(result, indent=1))
+    plot(rows, RESULTS / f"{tag}.png")
+    print(f"saved {RESULTS / tag}.json and .png")
+
+
+if __name__ == "__main__":
+    main()
