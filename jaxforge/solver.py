@@ -21,7 +21,7 @@ import numpy as np
 from jax import lax
 from jax_md import partition, space
 
-from jaxforge import physics
+from jaxforge import energy, physics
 from jaxforge.contact import applied_force, die_contact
 from jaxforge.errors import SimulationError, require_finite, require_positive
 from jaxforge.kernels import get_kernel
@@ -72,23 +72,22 @@ def _material_columns(params: Params, material_id):
 
 
 def internal_acceleration(config: Config, params: Params, state: State, idx):
-    """Stress divergence (with artificial viscosity and stress when switched on) and the pair data used."""
+    """Stress divergence (with artificial viscosity and stress when switched on), summed slot by slot
+    (:func:`physics.momentum_sum`), the pair data :func:`physics.pairs` at ``state`` and the material columns.
+    The pair data are for callers that need them (energy accounting); under ``jit`` they are computed only then.
+    """
     kernel = get_kernel(config.kernel)
     mat = _material_columns(params, state.material_id)
     p = physics.pairs(kernel, state.x, idx, params.h)
     P = pressure(state.rho, mat.K, mat.rho0)
     sigma = physics.stress(state.S, P)
-    pi = None
+    viscosity = art_stress = None
     if config.artificial_viscosity:
-        pi = physics.artificial_viscosity(
-            p, state.v, state.rho, sound_speed(mat.K, mat.rho0), params.h, params.alpha, params.beta
-        )
-    R = fn = None
+        viscosity = (state.v, sound_speed(mat.K, mat.rho0), params.alpha, params.beta)
     if config.artificial_stress:
         R = physics.artificial_stress(sigma, state.rho, params.art_eps)
-        w_dx = kernel.w(params.dx, params.h, config.dim)
-        fn = (p.w / w_dx) ** params.art_n
-    acc = physics.momentum(p, state.mass, state.rho, sigma, pi, R, fn)
+        art_stress = (R, kernel.w(params.dx, params.h, config.dim), params.art_n)
+    acc = physics.momentum_sum(kernel, state.x, idx, params.h, state.mass, state.rho, sigma, viscosity, art_stress)
     return acc, p, mat
 
 
@@ -163,7 +162,7 @@ def _hold_clamped(state: State, vec):
     return jnp.where(state.fields["clamped"][:, None], 0.0, vec)
 
 
-def make_step(config: Config) -> Callable:
+def make_step(config: Config, *, update_neighbors: bool = True) -> Callable:
     """Return the pure step ``step(state, nbrs, params) -> (state, nbrs)`` for ``config``.
 
     Symplectic Euler: accelerations at the current state update velocities, the new velocities move the
@@ -175,26 +174,38 @@ def make_step(config: Config) -> Callable:
     held fixed: their velocity is set to zero every step, so they keep their position while their density
     and stress still evolve and act on their neighbours (a clamp, e.g. a cantilever's root). Without that
     field nothing of this is traced.
+
+    The step first updates the neighbour list (jax-md rebuilds it once a particle has moved half the skin);
+    ``update_neighbors=False`` leaves that to the caller, who passes a list valid for ``state``.
     """
 
     def step(state: State, nbrs, params: Params):
         lo = jnp.asarray(config.domain[0], state.x.dtype)
-        nbrs = nbrs.update(state.x - lo)
+        if update_neighbors:
+            nbrs = nbrs.update(state.x - lo)
         dt = params.dt
         acc, p, mat, contact = _total_acceleration(config, params, state, nbrs.idx)
         v = _hold_clamped(state, state.v + dt * acc)
         x = state.x + dt * v
-        volume = state.mass / state.rho
-        L = physics.velocity_gradient(p, v, volume)
-        if config.gradient_correction:
-            L = L @ physics.gradient_correction(p, volume)
-        rho = state.rho + dt * physics.continuity(p, v, state.mass)
+        L, drho = physics.rate_sums(
+            get_kernel(config.kernel),
+            state.x,
+            nbrs.idx,
+            params.h,
+            v,
+            state.mass,
+            state.mass / state.rho,
+            correction=config.gradient_correction,
+        )
+        rho = state.rho + dt * drho
         S = state.S + dt * physics.jaumann_rate(state.S, L, mat.G)
         eps_p = state.eps_p
         if config.plasticity:
             S, eps_p = physics.radial_return(S, eps_p, mat.G, mat.sigma_y, mat.H)
         dies = _die_update(config, params, state.dies, contact.reaction, state.t, dt)
         new = state._replace(x=x, v=v, rho=rho, S=S, eps_p=eps_p, dies=dies, t=state.t + dt, step=state.step + 1)
+        if config.track_energy:
+            new = new._replace(fields=energy.accumulate(config, params, state, new, p, mat))
         return new._replace(diag=_update_diagnostics(config, state.diag, new, contact.penetration)), nbrs
 
     return step
@@ -286,6 +297,7 @@ def rollout(
     n_saves: int,
     save_every: int,
     checkpoint: bool | str = False,
+    member_axis: str | None = None,
 ):
     """Advance ``n_saves * save_every`` steps; return ``(state, nbrs, Trajectory)``.
 
@@ -293,13 +305,26 @@ def rollout(
     memory grows with ``n_saves + save_every`` rather than with the number of steps.
     ``checkpoint="nested"`` also runs each interval as checkpointed blocks of ``isqrt(save_every)`` steps, so
     memory grows with ``n_saves + 2 sqrt(save_every)``, for one more forward pass of recomputation.
+
+    ``member_axis``: for a rollout run under ``jax.vmap(..., axis_name=member_axis)``, the members' neighbour
+    lists are rebuilt together, in every member once any member needs it. Under ``vmap`` the member's own
+    rebuild test (jax-md's ``lax.cond``) is batched and becomes a select that rebuilds every list at every step;
+    the shared test keeps the ``cond``.
     """
     if checkpoint not in (False, True, "nested"):
         raise ValueError(f"checkpoint must be False, True or 'nested', got {checkpoint!r}")
     # Reverse mode recomputes each step from its input state instead of stacking the step's (N, K) pair
     # arrays per step: writing and reading that stack costs more than the recomputation (experiments/
     # throughput.py). The forward run is unchanged.
-    step = jax.checkpoint(make_step(config))
+    if member_axis is None:
+        step = jax.checkpoint(make_step(config))
+    else:
+        own_step = make_step(config, update_neighbors=False)
+
+        def step(state, nbrs, params):
+            return own_step(state, _update_neighbors_together(config, state, nbrs, member_axis), params)
+
+        step = jax.checkpoint(step)
 
     def one(carry, _):
         s, nb = step(*carry, params)
@@ -327,6 +352,20 @@ def rollout(
     (state, nbrs), (frames, dies) = lax.scan(interval, (state, nbrs), None, length=n_saves)
     flat = [d.reshape((d.shape[0] * d.shape[1],) + d.shape[2:]) for d in dies]  # explicit: no dies gives size 0
     return state, nbrs, Trajectory(frames, *flat)
+
+
+def _update_neighbors_together(config: Config, state: State, nbrs, member_axis: str):
+    """The neighbour list for ``state``, rebuilt in every member of the vmapped ``member_axis`` once a particle
+    of any member has moved more than half the skin since its list was built (jax-md's own criterion)."""
+    x = state.x - jnp.asarray(config.domain[0], state.x.dtype)
+    moved = jnp.any(jnp.sum((x - nbrs.reference_position) ** 2, -1) > (0.5 * config.skin) ** 2)
+    rebuild = lax.psum(moved.astype(jnp.int32), member_axis) > 0
+
+    def rebuilt(nb):
+        # A reference position a skin away from ``x`` makes jax-md's update rebuild.
+        return dataclasses.replace(nb, reference_position=x + config.skin).update(x)
+
+    return lax.cond(rebuild, rebuilt, lambda nb: nb, nbrs)
 
 
 def validate(config: Config, params: Params, state: State, nbrs=None) -> None:

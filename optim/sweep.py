@@ -6,6 +6,11 @@ The swept names are those of :data:`optim.params.KNOWN` (``force``, ``sigma_y``,
 so every member runs the same compiled program. The members (the Cartesian product of the value lists) are
 padded to a multiple of the device count and split along the batch axis; each device runs its share.
 
+The members share their neighbour-list rebuilds (``rollout(..., member_axis=)``): all lists are rebuilt
+together once any member has moved half the skin. Left to each member, jax-md's rebuild test is batched by
+``vmap`` and its ``lax.cond`` becomes a select that rebuilds every member's list at every step
+(``--own-rebuild`` runs it that way, for comparison).
+
     python -m optim.sweep press-2d --param force=6e4:1.6e5:8
     python -m optim.sweep impression-die-2d --set dx=0.02 --param force=3e5,4e5,8e5 --steps 20000
     python -m optim.sweep press-2d --param friction=0:0.4:4 --param H=1e4:1e6:3 --compare-sequential
@@ -22,11 +27,12 @@ import itertools
 import json
 import os
 import time
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax import lax
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from jaxforge.errors import SimulationError
@@ -35,14 +41,17 @@ from jaxforge.solver import allocate_neighbors, raise_diagnostics, rollout, vali
 from optim.common import RESULTS
 from optim.params import KNOWN, Bound, ParameterSpace
 
+MEMBER_AXIS = "member"
+
 
 class SweepResult(NamedTuple):
     """Result of :func:`sweep`, one leading entry per member (padding removed), as NumPy arrays.
 
     ``values``: swept name -> values ``(M,)``; ``die_t`` ``(n_steps,)``; ``die_offset``, ``die_force``
     ``(M, n_steps, n_dies, dim)``; ``eps_p_mean``, ``eps_p_max``, ``max_penetration`` ``(M,)``;
-    ``n_devices``: devices the batch was split across; ``wall_time_s`` of the batched run (compiled, warm);
-    ``compile_s``; ``n_reallocations`` of the neighbour list.
+    ``n_devices``: devices the batch was split across; ``chunk``: members vmapped together on a device;
+    ``wall_time_s`` of the batched run (compiled, warm); ``compile_s``; ``n_reallocations`` of the neighbour
+    list; ``rerun``: a call that runs the compiled batch again (for timing).
     """
 
     values: dict
@@ -53,9 +62,11 @@ class SweepResult(NamedTuple):
     eps_p_max: np.ndarray
     max_penetration: np.ndarray
     n_devices: int
+    chunk: int
     wall_time_s: float
     compile_s: float
     n_reallocations: int
+    rerun: Callable
 
 
 def grid(values: dict) -> dict:
@@ -80,6 +91,16 @@ def parameter_space(setup: Setup, values: dict, n_steps: int) -> ParameterSpace:
     return ParameterSpace(setup, bounds, log=(), n_steps=n_steps)
 
 
+def best_time(fn, repeats: int) -> float:
+    """Fastest wall time [s] of ``repeats`` calls of ``fn`` (waiting for its result)."""
+    times = []
+    for _ in range(max(int(repeats), 1)):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn())
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
 def _member(values: dict, i: int) -> dict:
     return {k: v[i] for k, v in values.items()}
 
@@ -92,13 +113,24 @@ def sweep(
     save_every: int | None = None,
     devices=None,
     capacity_multiplier: float = 2.0,
+    shared_rebuild: bool = True,
+    chunk: int | None = None,
+    repeats: int = 1,
 ) -> SweepResult:
     """Run ``setup`` for every member of the grid ``values`` (``{name: sequence}``) in one batched rollout.
 
     Every member is validated on the host before anything compiles. The neighbour list is allocated once
     (replicated on every device); if any member overflows it, it is re-allocated with more room and the batch
     run again. A member whose state turns non-finite or leaves the domain raises
-    :class:`~jaxforge.SimulationError` naming the member's values.
+    :class:`~jaxforge.SimulationError` naming the member's values. ``shared_rebuild=False`` leaves the
+    rebuild test to each member (a select under ``vmap``: every list rebuilt at every step). ``wall_time_s``
+    is the fastest of ``repeats`` warm runs (the machine may be shared).
+
+    Each device (``jax.shard_map`` over ``devices``) runs its share of the members as ``lax.map`` over chunks
+    of ``chunk`` members vmapped together; ``chunk=1`` runs its members one after another without a batch
+    axis. The default is the whole share in one ``vmap`` on an accelerator and ``1`` on CPU, where the batched
+    step is slower per member than the single one (its working set leaves the caches, and gathers with a
+    batch axis are slower); the gain on CPU is that every device, i.e. core, runs its share in parallel.
     """
     n_steps = setup.n_steps if n_steps is None else int(n_steps)
     save_every = min(setup.save_every, n_steps) if save_every is None else int(save_every)
@@ -108,7 +140,14 @@ def sweep(
     members = grid(values)
     n = len(next(iter(members.values())))
     devices = jax.local_devices() if devices is None else list(devices)
-    pad = -n % len(devices)
+    share = -(-n // len(devices))
+    if chunk is None:
+        chunk = 1 if devices[0].platform == "cpu" else share
+    chunk = int(chunk)
+    if chunk < 1:
+        raise ValueError(f"chunk={chunk} must be >= 1")
+    share = -(-share // chunk) * chunk
+    pad = share * len(devices) - n
     padded = {k: np.concatenate([v, np.repeat(v[-1:], pad)]) for k, v in members.items()}
     nbrs = None
     for i in range(n):
@@ -118,10 +157,16 @@ def sweep(
         validate(setup.config, params, state, nbrs)
     config = setup.config
 
-    def run(vals, nbrs):
+    def run(vals, nbrs, member_axis):
         params, state = space.apply(vals)
         state, new_nbrs, traj = rollout(
-            config, params, state, nbrs, n_saves=n_steps // save_every, save_every=save_every
+            config,
+            params,
+            state,
+            nbrs,
+            n_saves=n_steps // save_every,
+            save_every=save_every,
+            member_axis=member_axis,
         )
         summary = (traj.die_t, traj.die_offset, traj.die_force, jnp.mean(state.eps_p), jnp.max(state.eps_p))
         return summary, state.diag, new_nbrs.did_buffer_overflow
@@ -131,7 +176,22 @@ def sweep(
     batch = jax.device_put(
         {k: jnp.asarray(v, dtype) for k, v in padded.items()}, NamedSharding(mesh, PartitionSpec("members"))
     )
-    batched = jax.jit(jax.vmap(run, in_axes=(0, None)))
+
+    def device_share(vals, nbrs):
+        if chunk == 1:
+            # One member at a time: no batch axis, so each member keeps its own rebuild test (a cond).
+            return lax.map(lambda v: run(v, nbrs, None), vals)
+        chunks = {k: v.reshape(-1, chunk) for k, v in vals.items()}
+        members_of_chunk = jax.vmap(
+            lambda v: run(v, nbrs, MEMBER_AXIS if shared_rebuild else None), axis_name=MEMBER_AXIS
+        )
+        out = lax.map(members_of_chunk, chunks)
+        return jax.tree_util.tree_map(lambda a: a.reshape((-1,) + a.shape[2:]), out)
+
+    spec = PartitionSpec("members")
+    batched = jax.jit(
+        jax.shard_map(device_share, mesh=mesh, in_specs=(spec, PartitionSpec()), out_specs=spec, check_vma=False)
+    )
     reallocations = 0
     while True:
         replicated = jax.device_put(nbrs, NamedSharding(mesh, PartitionSpec()))
@@ -145,10 +205,12 @@ def sweep(
         _, state = space.apply({k: jnp.asarray(v) for k, v in _member(members, 0).items()})
         grow = max(int(nbrs.idx.shape[1] * 0.25), 4) * reallocations
         nbrs = allocate_neighbors(config, state, capacity_multiplier, extra_capacity=grow)
+
     # Timed again: the first call of a compiled program also pays one-time set-up.
-    t0 = time.perf_counter()
-    jax.block_until_ready(compiled(batch, replicated))
-    wall = time.perf_counter() - t0
+    def rerun():
+        return compiled(batch, replicated)
+
+    wall = best_time(rerun, repeats)
     n_devices = len(summary[1].sharding.device_set)
     for i in range(n):
         try:
@@ -165,9 +227,11 @@ def sweep(
         eps_p_max=eps_max,
         max_penetration=np.asarray(diag.max_penetration)[:n],
         n_devices=n_devices,
+        chunk=chunk,
         wall_time_s=wall,
         compile_s=compile_s,
         n_reallocations=reallocations,
+        rerun=rerun,
     )
 
 
@@ -232,9 +296,12 @@ def plot(path: str, result: SweepResult, setup: Setup, title: str) -> None:
     plt.close(fig)
 
 
-def compare_sequential(setup: Setup, result: SweepResult, n_steps: int, save_every: int) -> dict:
-    """Time the members one after another with one compiled single-member program, and check that every
-    member of the sweep equals its single run."""
+def compare_sequential(setup: Setup, result: SweepResult, n_steps: int, save_every: int, repeats: int = 1) -> dict:
+    """Time the members one after another with one compiled single-member program on one device, and check
+    that every member of the sweep equals its single run.
+
+    The batch and the sequential pass are timed alternately ``repeats`` times and the fastest of each kept,
+    so that both see the same load on a shared machine."""
     space = parameter_space(setup, result.values, n_steps)
     n = len(next(iter(result.values.values())))
     state0 = space.apply({k: jnp.asarray(v[0]) for k, v in result.values.items()})[1]
@@ -249,12 +316,20 @@ def compare_sequential(setup: Setup, result: SweepResult, n_steps: int, save_eve
     members = [{k: jnp.asarray(v[i], dtype) for k, v in result.values.items()} for i in range(n)]
     single = jax.jit(run).lower(members[0]).compile()
     jax.block_until_ready(single(members[0]))
-    t0 = time.perf_counter()
-    outs = [np.asarray(jax.block_until_ready(single(m))) for m in members]
-    wall = time.perf_counter() - t0
+    outs = [np.asarray(single(m)) for m in members]
+    sequential, batched = [], []
+    for _ in range(max(int(repeats), 1)):
+        sequential.append(best_time(lambda: [single(m) for m in members], 1))
+        batched.append(best_time(result.rerun, 1))
     scale = max(float(np.max(np.abs(result.die_offset))), 1e-30)
     diff = max(float(np.max(np.abs(o - result.die_offset[i]))) for i, o in enumerate(outs)) / scale
-    return {"sequential_s": wall, "batched_s": result.wall_time_s, "max_relative_difference": diff}
+    return {
+        "sequential_s": min(sequential),
+        "batched_s": min(batched),
+        "sequential_runs_s": sequential,
+        "batched_runs_s": batched,
+        "max_relative_difference": diff,
+    }
 
 
 def _parse_values(text: str) -> tuple[str, np.ndarray]:
@@ -294,20 +369,45 @@ def main(argv=None) -> dict:
     parser.add_argument("--steps", type=int, default=None, help="run length (default: the scene's)")
     parser.add_argument("--save-every", type=int, default=None)
     parser.add_argument("--compare-sequential", action="store_true", help="also time the members one by one")
+    parser.add_argument("--devices", type=int, default=None, help="use the first N local devices (default all)")
+    parser.add_argument(
+        "--chunk", type=int, default=None, help="members vmapped together on a device (default: 1 on CPU, all)"
+    )
+    parser.add_argument(
+        "--own-rebuild", action="store_true", help="each vmapped member tests its own neighbour-list rebuild"
+    )
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs (the fastest is kept)")
     parser.add_argument("--out", default=None, help="output path without extension")
     args = parser.parse_args(argv)
     values = dict(args.param)
     if len(values) != len(args.param):
         parser.error("each parameter may be swept only once")
     setup = build(args.scene, **_scene_overrides(args.scene, args.set))
+    devices = jax.local_devices()
+    if args.devices is not None:
+        if not 1 <= args.devices <= len(devices):
+            parser.error(f"--devices {args.devices}: this machine has {len(devices)} local device(s)")
+        devices = devices[: args.devices]
     n_steps = setup.n_steps if args.steps is None else args.steps
     save_every = min(setup.save_every, n_steps) if args.save_every is None else args.save_every
-    print(f"sweep {args.scene}: {values}, {n_steps} steps, devices {jax.local_devices()}", flush=True)
-    result = sweep(setup, values, n_steps=n_steps, save_every=save_every)
+    print(
+        f"sweep {args.scene} ({setup.state.x.shape[0]} particles): {values}, {n_steps} steps, devices {devices}",
+        flush=True,
+    )
+    result = sweep(
+        setup,
+        values,
+        n_steps=n_steps,
+        save_every=save_every,
+        devices=devices,
+        chunk=args.chunk,
+        shared_rebuild=not args.own_rebuild,
+        repeats=args.repeats,
+    )
     n = len(next(iter(result.values.values())))
     print(
-        f"{n} members on {result.n_devices} device(s): compile {result.compile_s:.1f} s, run {result.wall_time_s:.2f} s, "
-        f"{result.n_reallocations} neighbour re-allocation(s)"
+        f"{n} members on {result.n_devices} device(s), {result.chunk} vmapped together: compile "
+        f"{result.compile_s:.1f} s, run {result.wall_time_s:.2f} s, {result.n_reallocations} neighbour re-allocation(s)"
     )
     k, axis = moving_die(setup)
     for i in range(n):
@@ -322,14 +422,19 @@ def main(argv=None) -> dict:
         "scene": args.scene,
         "overrides": args.set,
         "values": {k: v.tolist() for k, v in result.values.items()},
+        "n_particles": int(setup.state.x.shape[0]),
         "n_steps": n_steps,
         "n_devices": result.n_devices,
+        "chunk": result.chunk,
+        "shared_rebuild": not args.own_rebuild,
         "batched_s": result.wall_time_s,
         "compile_s": result.compile_s,
         "machine": f"{os.cpu_count()} CPU cores, {jax.devices()[0].platform}",
+        "load_average_before": os.getloadavg(),
     }
     if args.compare_sequential:
-        summary.update(compare_sequential(setup, result, n_steps, save_every))
+        summary.update(compare_sequential(setup, result, n_steps, save_every, repeats=args.repeats))
+        summary["load_average_after"] = os.getloadavg()
         print(
             f"one by one: {summary['sequential_s']:.2f} s against {summary['batched_s']:.2f} s batched; "
             f"largest difference from the single runs {summary['max_relative_difference']:.2g} (relative)"

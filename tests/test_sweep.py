@@ -1,5 +1,6 @@
-"""``optim.sweep``: a vmapped sweep sharded across two (forced host) CPU devices equals its members' single
-runs and writes HDF5, JSON and a plot; bad sweep input is a clear error before anything compiles."""
+"""``optim.sweep``: a sweep sharded across two (forced host) CPU devices equals its members' single runs and
+writes HDF5, JSON and a plot; so does a vmapped chunk whose members rebuild their neighbour lists together;
+bad sweep input is a clear error before anything compiles."""
 
 import json
 import os
@@ -8,11 +9,12 @@ import sys
 from pathlib import Path
 
 import h5py
+import jax
 import numpy as np
 import pytest
 
 import jaxforge as jf
-from optim.sweep import grid, sweep
+from optim.sweep import compare_sequential, grid, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -26,7 +28,7 @@ def test_sharded_sweep_equals_single_runs(tmp_path):
         JAX_ENABLE_X64="1",
     )
     cmd = [sys.executable, "-m", "optim.sweep", "press-2d", "--param", "force=6e4:1.6e5:3", "--steps", "20"]
-    cmd += ["--save-every", "10", "--compare-sequential", "--out", str(out)]
+    cmd += ["--save-every", "10", "--compare-sequential", "--repeats", "1", "--out", str(out)]
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     summary = json.loads(out.with_suffix(".json").read_text())
@@ -41,6 +43,20 @@ def test_sharded_sweep_equals_single_runs(tmp_path):
     final = offset[:, -1, 1, 1]
     assert final[0] > final[1] > final[2]
     assert out.with_suffix(".png").stat().st_size > 0
+
+
+def test_vmapped_members_with_shared_rebuilds_equal_single_runs():
+    """Three members vmapped together, the fastest driven hard enough to need neighbour-list rebuilds within
+    the run: the slower members are rebuilt with it (earlier than on their own), which must not change them."""
+    with jax.enable_x64(True):
+        setup = jf.build_scene("press-2d")
+        result = sweep(setup, {"force": [1e5, 1e6, 4e6]}, n_steps=40, save_every=20, chunk=3, devices=jax.devices()[:1])
+        assert result.chunk == 3
+        # The die (and the block's top row with it) has moved more than half the skin: rebuilds happened.
+        assert abs(result.die_offset[-1, -1, 1, 1]) > 0.5 * setup.config.skin
+        assert abs(result.die_offset[0, -1, 1, 1]) < 0.5 * setup.config.skin
+        check = compare_sequential(setup, result, 40, 20)
+        assert check["max_relative_difference"] < 1e-9
 
 
 def test_grid_is_the_cartesian_product():
