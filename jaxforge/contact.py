@@ -19,17 +19,27 @@ from jaxforge.safe import safe_div, safe_norm, safe_sqrt
 
 class ContactResult(NamedTuple):
     """Per-particle contact acceleration ``(N, dim)``, reaction force on each die ``(n_dies, dim)`` and the
-    deepest particle centre inside any die [m] (negative: none inside)."""
+    deepest particle centre inside any die [m] (negative: none inside).
+
+    Only with ``die_contact(..., split=True)``: ``damping`` and ``friction``, each die's damping and friction
+    force on each particle ``(n_dies, N, dim)`` [N], and ``spring_energy``, each particle's penalty-spring
+    energy ``m omega^2 delta^2 / 2`` summed over the dies ``(N,)`` [J] (energy accounting, :mod:`jaxforge.energy`).
+    """
 
     acc: jnp.ndarray
     reaction: jnp.ndarray
     penetration: jnp.ndarray
+    damping: jnp.ndarray | None = None
+    friction: jnp.ndarray | None = None
+    spring_energy: jnp.ndarray | None = None
 
 
-def die_contact(config, params, x, v, mass, c_l, dies) -> ContactResult:
-    """Contact of every particle with every die of ``config`` at die kinematics ``dies``."""
+def die_contact(config, params, x, v, mass, c_l, dies, split: bool = False) -> ContactResult:
+    """Contact of every particle with every die of ``config`` at die kinematics ``dies``; ``split=True`` also
+    returns the damping and friction forces and the spring energy (see :class:`ContactResult`)."""
     acc = jnp.zeros_like(x)
-    reactions = []
+    reactions, damping, friction = [], [], []
+    spring_energy = jnp.zeros_like(mass)
     depth = jnp.full((), -jnp.inf, x.dtype)
     r0 = 0.5 * params.dx
     omega = safe_sqrt(params.contact_stiffness) * c_l / params.dx
@@ -45,12 +55,25 @@ def die_contact(config, params, x, v, mass, c_l, dies) -> ContactResult:
         vt = vrel - vn[:, None] * n
         vt_mag = safe_norm(vt)
         ft_mag = jnp.minimum(params.dies[k].friction * fn, mass * vt_mag / params.dt)
-        f = fn[:, None] * n - safe_div(ft_mag, vt_mag)[:, None] * vt
+        f_t = safe_div(ft_mag, vt_mag)[:, None] * vt
+        f = fn[:, None] * n - f_t
         acc = acc + f / mass[:, None]
         reactions.append(-jnp.sum(f, 0))
         depth = jnp.maximum(depth, jnp.max(-phi))
+        if split:
+            # The spring part is m omega^2 delta wherever delta > 0, the damping part the rest of the normal force
+            # (all of it but the spring where the force is clipped at zero), so the spring's work is its energy.
+            f_damp = jnp.where(delta > 0.0, fn - mass * omega**2 * delta, 0.0)
+            damping.append(f_damp[:, None] * n)
+            friction.append(-f_t)
+            spring_energy = spring_energy + jnp.where(delta > 0.0, 0.5 * mass * omega**2 * delta**2, 0.0)
     reaction = jnp.stack(reactions) if reactions else jnp.zeros((0, x.shape[1]), x.dtype)
-    return ContactResult(acc, reaction, depth)
+    if not split:
+        return ContactResult(acc, reaction, depth)
+    none = jnp.zeros((0,) + x.shape, x.dtype)
+    damping = jnp.stack(damping) if damping else none
+    friction = jnp.stack(friction) if friction else none
+    return ContactResult(acc, reaction, depth, damping, friction, spring_energy)
 
 
 def applied_force(die_params, t):

@@ -16,6 +16,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from jaxforge import energy
 from jaxforge.geometry import Shape
 from jaxforge.kernels import get_kernel
 from jaxforge.materials import Material
@@ -67,6 +68,9 @@ class Config:
         gradient_correction: multiply the velocity gradient by the inverse of the kernel's moment matrix
             (:func:`jaxforge.physics.gradient_correction`), so that it is exact for linear velocity fields
             at free surfaces too; without it a rigidly spinning body gets a spurious strain rate there.
+        track_energy: accumulate each particle's plastic work and the work done against artificial viscosity
+            and stress, contact damping and friction in ``state.fields`` (:mod:`jaxforge.energy`); off, none of
+            it is computed or stored.
     """
 
     dim: int
@@ -80,6 +84,7 @@ class Config:
     plasticity: bool = True
     save_fields: tuple[str, ...] = ("x", "eps_p", "von_mises", "pressure")
     gradient_correction: bool = False
+    track_energy: bool = False
 
     def __post_init__(self):
         if self.dim not in (2, 3):
@@ -290,7 +295,8 @@ def init_state(
     fields: dict | None = None,
     dtype=None,
 ) -> State:
-    """Stress-free state at reference density. ``mass`` defaults to ``rho0 dx^dim`` (2D: per unit depth)."""
+    """Stress-free state at reference density. ``mass`` defaults to ``rho0 dx^dim`` (2D: per unit depth).
+    With ``config.track_energy`` the energy accumulators start at zero in ``fields``."""
     dtype = jnp.asarray(x).dtype if dtype is None else dtype
     x = jnp.asarray(x, dtype)
     n, dim = x.shape
@@ -301,6 +307,9 @@ def init_state(
     if mass is None:
         mass = rho0 * params.dx**dim
     nd = len(config.dies)
+    fields = {} if fields is None else dict(fields)
+    if config.track_energy:
+        fields.update({f: jnp.zeros(n, dtype) for f in energy.tracked_fields(config) if f not in fields})
     return State(
         x=x,
         v=jnp.zeros_like(x) if v is None else jnp.broadcast_to(jnp.asarray(v, dtype), x.shape),
@@ -310,7 +319,7 @@ def init_state(
         mass=jnp.broadcast_to(jnp.asarray(mass, dtype), (n,)),
         material_id=mid,
         x0=x,
-        fields={} if fields is None else dict(fields),
+        fields=fields,
         dies=DieState(*(jnp.zeros((nd, dim), dtype) for _ in range(3))),
         t=jnp.zeros((), dtype),
         step=jnp.zeros((), jnp.int32),

@@ -113,7 +113,7 @@ def list_scenes() -> list[Scene]:
     return [SCENES[k] for k in sorted(SCENES)]
 
 
-_BUILTIN = ("upsetting", "validation", "press", "impression_die", "components")
+_BUILTIN = ("upsetting", "validation", "press", "impression_die", "components", "flash")
 
 
 def _load_builtin():
