@@ -9,15 +9,39 @@
   and keep its angular momentum (the radius changes by ~1e-3, so ``omega`` by ~2e-3: 1 % tolerance;
   without the correction the spurious surface strain rate of a rotating body destroys 36 % of the
   angular momentum within an eighth of a turn), stay round and in one piece.
+* Near-perfect plasticity: frictionless plane-strain upsetting (``tests/test_upsetting.py``'s run, so the
+  compiled rollout is shared) with ``H = 0`` and ``H = 1e-4 sigma_y``: finite, no die penetration, and the
+  force on the rigid-perfectly-plastic plateau ``(2/sqrt 3) sigma_y W0 H0 / H`` within 3 % over 5-20 %
+  reduction (as for the hardening run; the lattice pairs into columns beyond ~22 %, so no further).
+* A thin flash (scene ``thin-flash-2d``) one and two particles thick, squeezed to a gap of 0.5 and 1 dx:
+  finite, every particle centre stays between the dies and at least 0.2 dx from them, the particles' volume
+  ``sum m / rho`` is kept, and the two-layer slab spreads as area conservation says (``W0 t0 / gap``, 3 %)
+  until its rows merge. Expected behaviour that SPH does not give (measured, ``experiments/hard_cases.py``):
+  a one-particle layer has no velocity gradient through its thickness, so it neither thins nor spreads;
+  the closing dies press into the contact springs instead, and the die force is then exactly the springs'
+  ``N m omega^2 delta`` (asserted), hundreds of times the flow load. Two layers spread but carry a force that
+  falls from 0.9 to under 0.1 of the flow load as their rows pass into each other (a kernel's gradient
+  between particles at nearly the same height is nearly horizontal).
+* Energy accounting (``Config.track_energy``, :mod:`jaxforge.energy`): an elastic block vibrating freely
+  keeps kinetic + elastic energy up to the symplectic Euler step's bounded error, which is first order in
+  ``dt`` (a quarter of the step gives under 0.35 of the error); with artificial viscosity the measured
+  viscous dissipation closes the balance; on ``press-2d`` (force-driven die, friction, plasticity) the
+  press work equals the sum of the terms to 0.5 % after 600 steps (measured 0.19 %; 3e-4 over the
+  experiment's 100,000 steps) and the residual halves with ``dt``.
+  Tracking leaves the dynamics bit for bit unchanged.
 """
 
+import functools
+
+import jax.numpy as jnp
 import numpy as np
 from scipy.spatial import cKDTree
 
 import jaxforge as jf
-from jaxforge import lattice
+from jaxforge import energy, lattice
 from jaxforge.materials import p_wave_speed
-from jaxforge.solver import COURANT
+from jaxforge.scenes.upsetting import plane_strain_force
+from jaxforge.solver import COURANT, scene_dt
 
 L0 = 32.4e-3
 DX = L0 / 24
@@ -86,3 +110,170 @@ def test_spinning_disc_keeps_turning_with_gradient_correction():
     r_max = np.linalg.norm(xs, axis=-1).max(1)
     assert np.all(np.abs(r_max / np.linalg.norm(x, axis=1).max() - 1) < 0.02)
     assert cKDTree(xs[-1]).query(xs[-1], k=2)[0][:, 1].max() < 1.5 * dx
+
+
+def _with_hardening(params, hardening):
+    return params._replace(material=params.material._replace(H=jnp.full_like(params.material.H, hardening)))
+
+
+def test_near_perfect_plasticity_plateaus_at_the_rigid_plastic_force():
+    s = jf.build_scene("upsetting-2d", dx=0.02, speed=20.0, alpha=0.5, reduction=0.21, h_factor=1.5)
+    sigma_y = float(s.params.material.sigma_y[0])
+    forces = []
+    for hardening in (0.0, 1e-4 * sigma_y):
+        params = _with_hardening(s.params, hardening)
+        r = jf.simulate(s.config, params, s.state, n_steps=s.n_steps, save_every=s.save_every)
+        assert int(r.state.diag.nonfinite_step) == -1
+        assert float(r.state.diag.max_penetration) < 0.1 * float(s.params.dx)
+        stroke = -r.trajectory.die_offset[:, 1, 1]
+        red = stroke / s.info["height"]
+        window = (red >= 0.05) & (red <= 0.20)
+        rigid = plane_strain_force(params.material, s.info["width_lattice"], s.info["height"], stroke, elastic=False)
+        force = r.trajectory.die_force[:, 1, 1]
+        assert np.max(np.abs(force[window] / rigid[window] - 1.0)) < 0.03
+        forces.append(force[window])
+    # The limit H -> 0 is regular: the hardening adds (2/sqrt 3) H ln(H0/H) / sigma_y = 3e-5 here; float32
+    # round-off growing through the flow makes the two runs differ by ~1e-3 (measured).
+    assert np.max(np.abs(forces[1] / forces[0] - 1.0)) < 1e-2
+
+
+@functools.lru_cache(maxsize=None)
+def _flash(layers, final_gap):
+    s = jf.build_scene("thin-flash-2d", layers=layers, final_gap=final_gap, speed=2.0, width=0.05)
+    return s, jf.simulate(s.config, s.params, s.state, n_steps=s.n_steps, save_every=s.save_every)
+
+
+def _flash_common(s, r):
+    dx = float(s.params.dx)
+    assert int(r.state.diag.nonfinite_step) == -1
+    assert float(r.state.diag.max_penetration) < -0.2 * dx
+    tr = r.trajectory
+    at = np.arange(1, len(tr.frames["t"]) + 1) * s.save_every - 1
+    upper = 0.5 * s.info["thickness"] + tr.die_offset[at, 1, 1]
+    lower = -0.5 * s.info["thickness"] + tr.die_offset[at, 0, 1]
+    y = tr.frames["x"][..., 1]
+    assert np.all(y < upper[:, None] - 0.2 * dx) and np.all(y > lower[:, None] + 0.2 * dx)
+    volume = np.sum(np.asarray(r.state.mass / r.state.rho, float))
+    assert abs(volume / np.sum(np.asarray(s.state.mass / s.state.rho, float)) - 1.0) < 1e-3
+    gap = (upper - lower).astype(float)
+    width = 4.0 * np.abs(tr.frames["x"][..., 0].astype(float)).mean(1)
+    return gap / dx, width / (s.info["width"] * s.info["thickness"] / gap)
+
+
+def test_thin_flash_two_layers_spreads_by_area_conservation():
+    s, r = _flash(2, 1.0)
+    gap, spread = _flash_common(s, r)
+    assert gap[-1] < 1.0 + 1e-3
+    thick = gap >= 1.5
+    assert thick.sum() >= 10
+    assert np.max(np.abs(spread[thick] - 1.0)) < 0.03
+
+
+def test_thin_flash_one_layer_is_held_by_the_contact_springs():
+    s, r = _flash(1, 0.5)
+    gap, _ = _flash_common(s, r)
+    dx = float(s.params.dx)
+    mat = s.params.material
+    omega = np.sqrt(float(s.params.contact_stiffness)) * float(p_wave_speed(mat.K, mat.G, mat.rho0)[0]) / dx
+    m = np.asarray(s.state.mass, float)
+    delta = 0.5 * (1.0 - gap[-1]) * dx
+    np.testing.assert_allclose(r.trajectory.die_force[-1, 1, 1], m.sum() * omega**2 * delta, rtol=0.02)
+
+
+def _total(budget):
+    return sum(budget.values())
+
+
+def _free_block(track: bool, alpha: float, refine: int):
+    """A free elastic block vibrating in a stretching plus a shear mode (about 0.2 % strain) for 600 steps of
+    the stable step divided by ``refine``: ``(max |E(t)/E0 - 1| over the saves, final state, final budget, E0)``."""
+    dx, w, v0 = 0.01, 0.08, 1.0
+    mat = jf.al6061(0.01)
+    x = lattice.block((-w / 2, -w / 2), (w / 2, w / 2), dx)
+    v = v0 * np.stack([2 * x[:, 0] / w + 0.4 * np.sin(np.pi * x[:, 1] / w), -2 * x[:, 1] / w], -1)
+    config = jf.Config(
+        dim=2,
+        domain=((-w, -w), (w, w)),
+        cutoff=2.6 * dx,
+        skin=0.3 * dx,
+        plasticity=False,
+        save_fields=("x",),
+        track_energy=track,
+    )
+    dt = scene_dt(mat, 1.3 * dx, dx, speed=v0, contact=False) / refine
+    params = jf.make_params(material=mat, dx=dx, dt=dt, dim=2, alpha=alpha, beta=alpha)
+    state = jf.init_state(config, params, x, v=v)
+    e0 = _total(energy.budget(config, params, state))
+    errors = []
+
+    def record(st, _):
+        errors.append(_total(energy.budget(config, params, st)) / e0 - 1.0)
+
+    r = jf.simulate(config, params, state, n_steps=600 * refine, save_every=20, chunk_saves=1, on_chunk=record)
+    return np.abs(errors).max(), r.state, energy.budget(config, params, r.state), e0
+
+
+def test_energy_of_a_free_elastic_block_is_kept_to_first_order_in_dt():
+    err, state, _, _ = _free_block(True, 0.0, 1)
+    err_fine = _free_block(True, 0.0, 4)[0]
+    assert err_fine < 0.35 * err
+    assert err_fine < 0.015
+    # With artificial viscosity the measured viscous dissipation closes the balance.
+    err_viscous, _, b, e0 = _free_block(True, 1.0, 1)
+    assert b["viscous"] > 0.5 * e0
+    assert err_viscous < err
+    # Off, nothing is stored, and tracking does not change the dynamics.
+    _, off, _, _ = _free_block(False, 0.0, 1)
+    assert not any(f in off.fields for f in energy.FIELDS)
+    assert np.array_equal(off.x, state.x) and np.array_equal(off.v, state.v) and np.array_equal(off.S, state.S)
+
+
+def test_press_work_equals_the_energy_terms():
+    s = jf.build_scene("press-2d")
+    config = s.config.replace(track_energy=True)
+    residual = []
+    for refine in (1, 2):
+        params = s.params._replace(dt=s.params.dt / refine)
+        state = jf.init_state(config, params, s.state.x)
+        r = jf.simulate(config, params, state, n_steps=600 * refine, save_every=300, chunk_saves=2)
+        assert int(r.state.diag.nonfinite_step) == -1
+        b = energy.budget(config, params, r.state)
+        work = energy.press_work(r.trajectory, params.dt, state.dies.velocity)[-1]
+        for term in ("plastic", "viscous", "friction", "damping"):
+            assert b[term] > 0.0
+        # Friction, viscosity and plastic work are each far above the residual tolerance: leaving one out fails.
+        assert b["friction"] > 0.02 * work and b["viscous"] > 0.1 * work and b["plastic"] > 0.3 * work
+        residual.append((work - _total(b) + _total(energy.budget(config, params, state))) / work)
+    assert abs(residual[0]) < 5e-3
+    assert 0.35 < residual[1] / residual[0] < 0.65
+
+
+def test_contact_damping_and_friction_take_the_energy_a_bouncing_particle_loses():
+    """One particle hits a fixed die obliquely and bounces off: the spring gives its energy back, so the
+    kinetic energy lost is the measured damping plus friction work (the friction, mu = 0.3, is what slows the
+    tangential motion)."""
+    dx = 0.01
+    mat = jf.al6061(0.01)
+    floor = jf.Box((-1.0, -2 * dx), (1.0, 0.0))
+    config = jf.Config(
+        dim=2,
+        domain=((-0.5, -0.1), (0.5, 0.1)),
+        cutoff=2.6 * dx,
+        dies=(jf.DieSpec("floor", floor),),
+        plasticity=False,
+        save_fields=("x",),
+        track_energy=True,
+    )
+    v0 = np.array([[3.0, -5.0]])
+    dt = scene_dt(mat, 1.3 * dx, dx, speed=6.0)
+    params = jf.make_params(material=mat, dx=dx, dt=dt, dim=2, dies=(jf.die_params(2, friction=0.3),))
+    state = jf.init_state(config, params, np.array([[0.0, 0.6 * dx]]), v=v0)
+    r = jf.simulate(config, params, state, n_steps=400, save_every=400)
+    b0, b = energy.budget(config, params, state), energy.budget(config, params, r.state)
+    vx, vy = np.asarray(r.state.v[0], float)
+    assert vy > 0 and float(r.state.x[0, 1]) > 0.5 * dx  # bounced off and left the contact
+    assert 0.0 < vx < v0[0, 0]  # friction slowed the slip
+    assert b["damping"] > 0.05 * b0["kinetic"] and b["friction"] > 0.05 * b0["kinetic"]
+    assert b["contact_spring"] == 0.0
+    lost = b0["kinetic"] - b["kinetic"]
+    np.testing.assert_allclose(b["damping"] + b["friction"], lost, rtol=1e-2)
