@@ -233,7 +233,9 @@ def thin_flash(layers: int, final_gap: float, speed: float, width: float) -> dic
         "min_clearance_dx": float(clearance.min()),
         "volume_ratio": float(vol),
         "final_width_over_volume_width": float(w[-1] / w_volume[-1]),
-        "force_over_flow_load_at_gap_1p5dx": float(np.interp(-1.5, -gap / dx, force / load)) if layers > 1 else None,
+        "force_over_flow_load_at_gap_1p5dx": (
+            float(np.interp(-1.5, -gap / dx, force / load)) if layers > 1 and gap.min() <= 1.5 * dx else None
+        ),
         "final_force_over_flow_load": float(force[-1] / load[-1]),
         "gap_dx": (gap / dx)[pick].tolist(),
         "width_over_volume_width": (w / w_volume)[pick].tolist(),

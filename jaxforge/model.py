@@ -266,7 +266,8 @@ class State(NamedTuple):
 
     ``S`` is the deviatoric stress, ``(N, dim, dim)``; in 2D plane strain the out-of-plane component is
     ``S_zz = -trace(S)``, since the deviator is traceless in 3D. ``fields`` holds extra per-particle
-    history arrays that are carried along unchanged (Lagrangian), e.g. strata labels.
+    history arrays that are carried along unchanged (Lagrangian), e.g. strata labels, and the energy
+    accumulators that ``Config.track_energy`` adds to.
     """
 
     x: jnp.ndarray
