@@ -2,6 +2,11 @@
 
 Neighbours come as a dense jax-md list ``idx`` of shape ``(N, K)``; slots holding ``N`` are padding.
 All pair arrays are ``(N, K, ...)`` and are zero on padding slots.
+
+Each pair term is written once, elementwise on per-component arrays, and has two drivers: the functions of
+:class:`Pairs` evaluate it on whole ``(N, K)`` arrays (one term at a time, for the energy accounting and the
+tests), and :func:`momentum_sum` and :func:`rate_sums`, which the step uses, evaluate all terms of a pass over
+pairs one neighbour slot at a time and accumulate them (:func:`slot_sum`).
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+from jax import lax
 
 from jaxforge.safe import safe_div, safe_sqrt
 
@@ -33,16 +39,51 @@ def _columns(a):
     return [a[:, i] for i in range(a.shape[1])]
 
 
+def _geometry(kernel, x_a, x_b, valid, h, with_w: bool = True):
+    """``r_ab`` per component, ``r``, ``W`` (``None`` unless ``with_w``) and ``grad_a W`` per component from
+    the components of ``x_a`` and ``x_b`` (any matching shapes), zero where not ``valid``."""
+    rij = [jnp.where(valid, a - b, 0.0) for a, b in zip(x_a, x_b)]
+    r = safe_sqrt(sum(c * c for c in rij))
+    w = jnp.where(valid, kernel.w(r, h, len(rij)), 0.0) if with_w else None
+    dw_r = safe_div(jnp.where(valid, kernel.dw(r, h, len(rij)), 0.0), r)
+    return rij, r, w, [dw_r * c for c in rij]
+
+
 def pairs(kernel, x, idx, h) -> Pairs:
     """Distances and kernel terms for every neighbour slot."""
-    n, dim = x.shape
+    n = x.shape[0]
     valid = idx < n
     j = jnp.where(valid, idx, 0)
-    rij = [jnp.where(valid, xa[:, None] - xa[j], 0.0) for xa in _columns(x)]
-    r = safe_sqrt(sum(c * c for c in rij))
-    w = jnp.where(valid, kernel.w(r, h, dim), 0.0)
-    dw_r = safe_div(jnp.where(valid, kernel.dw(r, h, dim), 0.0), r)
-    return Pairs(j, valid, jnp.stack(rij, -1), r, w, jnp.stack([dw_r * c for c in rij], -1))
+    cols = _columns(x)
+    rij, r, w, g = _geometry(kernel, [xa[:, None] for xa in cols], [xa[j] for xa in cols], valid, h)
+    return Pairs(j, valid, jnp.stack(rij, -1), r, w, jnp.stack(g, -1))
+
+
+def slot_sum(idx, body, init):
+    """``init + sum_k body(j_k, valid_k)`` over the neighbour slots ``k`` (the columns of ``idx``), where
+    ``j_k`` is slot ``k``'s neighbour of every particle (padding mapped to 0) and ``body`` returns a pytree of
+    per-particle ``(N, ...)`` arrays like ``init``.
+
+    The slots are a ``lax.scan`` over the columns, so one slot's gathers and pair terms fuse into a single pass
+    over the particles and only the per-particle sums are carried; on ``(N, K)`` arrays XLA writes the
+    gathered operands and the pair terms to memory between its passes and reads them back. A slot that is
+    padding for every particle is skipped: jax-md packs each row's neighbours first, so the list's spare
+    capacity costs nothing.
+    """
+    n = idx.shape[0]
+    cols = idx.T
+
+    @jax.checkpoint
+    def one(acc, slot):
+        col, used = slot
+
+        def add(acc):
+            valid = col < n
+            return jax.tree_util.tree_map(jnp.add, acc, body(jnp.where(valid, col, 0), valid))
+
+        return lax.cond(used, add, lambda acc: acc, acc), None
+
+    return lax.scan(one, init, (cols, jnp.any(cols < n, 1)))[0]
 
 
 def _pair_diff(p: Pairs, v):
@@ -54,12 +95,35 @@ def _grad_columns(p: Pairs):
     return [p.grad_w[..., i] for i in range(p.grad_w.shape[-1])]
 
 
+def _outer_terms(vb, d, g):
+    """Per pair, ``V_b d_i g_j`` as rows of component arrays."""
+    return [[vb * di * gj for gj in g] for di in d]
+
+
+def _divergence_term(mb, dv, g):
+    """Per pair, ``m_b (v_b - v_a) . grad_a W_ab``."""
+    return mb * sum(dvi * gi for dvi, gi in zip(dv, g))
+
+
+def _matrix(rows):
+    """``(N, dim, dim)`` from rows of ``(N,)`` component arrays."""
+    return jnp.stack([jnp.stack(row, -1) for row in rows], -2)
+
+
+def _summed(rows):
+    return [[jnp.sum(t, 1) for t in row] for row in rows]
+
+
 def velocity_gradient(p: Pairs, v, volume):
     """``L_a = sum_b V_b (v_b - v_a) (x) grad_a W_ab``, shape ``(N, dim, dim)``, ``L_ij = dv_i/dx_j``."""
     vb = volume[p.j] * p.valid
-    g = _grad_columns(p)
-    rows = [jnp.stack([jnp.sum(vb * dvi * gj, 1) for gj in g], -1) for dvi in _pair_diff(p, v)]
-    return jnp.stack(rows, -2)
+    return _matrix(_summed(_outer_terms(vb, _pair_diff(p, v), _grad_columns(p))))
+
+
+def _inverse_or_identity(m, min_det):
+    eye = jnp.eye(m.shape[-1], dtype=m.dtype)
+    ok = (jnp.linalg.det(m) > min_det)[:, None, None]
+    return jnp.where(ok, jnp.linalg.inv(jnp.where(ok, m, eye)), eye)
 
 
 def gradient_correction(p: Pairs, volume, min_det: float = 0.1):
@@ -67,19 +131,40 @@ def gradient_correction(p: Pairs, volume, min_det: float = 0.1):
     shape ``(N, dim, dim)``: ``L_a M_a^-1`` is exact for a linear velocity field (Bonet & Lok 1999).
     Where ``det M_a <= min_det`` (a particle with too few neighbours) the identity is returned instead."""
     vb = volume[p.j] * p.valid
-    g = _grad_columns(p)
     r_ba = [-p.rij[..., i] for i in range(p.rij.shape[-1])]
-    rows = [jnp.stack([jnp.sum(vb * ri * gj, 1) for gj in g], -1) for ri in r_ba]
-    m = jnp.stack(rows, -2)
-    eye = jnp.eye(m.shape[-1], dtype=m.dtype)
-    ok = (jnp.linalg.det(m) > min_det)[:, None, None]
-    return jnp.where(ok, jnp.linalg.inv(jnp.where(ok, m, eye)), eye)
+    return _inverse_or_identity(_matrix(_summed(_outer_terms(vb, r_ba, _grad_columns(p)))), min_det)
 
 
 def continuity(p: Pairs, v, mass):
     """Paper eq. (3): ``drho_a/dt = sum_b m_b (v_a - v_b) . grad_a W_ab``."""
-    dv_dot_g = sum(dvi * gi for dvi, gi in zip(_pair_diff(p, v), _grad_columns(p)))
-    return -jnp.sum(mass[p.j] * p.valid * dv_dot_g, 1)
+    return -jnp.sum(_divergence_term(mass[p.j] * p.valid, _pair_diff(p, v), _grad_columns(p)), 1)
+
+
+def rate_sums(kernel, x, idx, h, v, mass, volume, correction: bool = False, min_det: float = 0.1):
+    """``(L, drho/dt)`` of :func:`velocity_gradient` and :func:`continuity` on the geometry of :func:`pairs`,
+    in one pass slot by slot (:func:`slot_sum`); ``correction=True`` returns ``L`` times
+    :func:`gradient_correction`, whose moment matrix is summed in the same pass."""
+    n, dim = x.shape
+    xs, vs = _columns(x), _columns(v)
+
+    def body(j, valid):
+        rij, _, _, g = _geometry(kernel, xs, [xa[j] for xa in xs], valid, h, with_w=False)
+        dv = [va[j] - va for va in vs]
+        vb = volume[j] * valid
+        out = {"L": _outer_terms(vb, dv, g), "div": _divergence_term(mass[j] * valid, dv, g)}
+        if correction:
+            out["M"] = _outer_terms(vb, [-c for c in rij], g)
+        return out
+
+    zero = jnp.zeros(n, x.dtype)
+    init = {"L": [[zero] * dim for _ in range(dim)], "div": zero}
+    if correction:
+        init["M"] = [[zero] * dim for _ in range(dim)]
+    sums = slot_sum(idx, body, init)
+    L = _matrix(sums["L"])
+    if correction:
+        L = L @ _inverse_or_identity(_matrix(sums["M"]), min_det)
+    return L, -sums["div"]
 
 
 def stress(S, P):
@@ -88,14 +173,22 @@ def stress(S, P):
     return S - P[:, None, None] * eye
 
 
+def _viscosity_term(dv, rij, r, c_a, c_b, rho_a, rho_b, valid, h, alpha, beta):
+    """Per pair, Monaghan's ``Pi_ab`` from ``v_b - v_a`` and ``r_ab`` per component."""
+    vr = -sum(dvi * ri for dvi, ri in zip(dv, rij))
+    mu = h * vr / (r**2 + 0.01 * h**2)
+    c_ab = 0.5 * (c_a + c_b)
+    rho_ab = 0.5 * (rho_a + rho_b)
+    pi = (-alpha * c_ab * mu + beta * mu**2) / rho_ab
+    return jnp.where(valid & (vr < 0.0), pi, 0.0)
+
+
 def artificial_viscosity(p: Pairs, v, rho, c, h, alpha, beta):
     """Monaghan's ``Pi_ab`` (>= 0), acting only between approaching particles."""
-    vr = -sum(dvi * p.rij[..., i] for i, dvi in enumerate(_pair_diff(p, v)))
-    mu = h * vr / (p.r**2 + 0.01 * h**2)
-    c_ab = 0.5 * (c[:, None] + c[p.j])
-    rho_ab = 0.5 * (rho[:, None] + rho[p.j])
-    pi = (-alpha * c_ab * mu + beta * mu**2) / rho_ab
-    return jnp.where(p.valid & (vr < 0.0), pi, 0.0)
+    rij = [p.rij[..., i] for i in range(p.rij.shape[-1])]
+    return _viscosity_term(
+        _pair_diff(p, v), rij, p.r, c[:, None], c[p.j], rho[:, None], rho[p.j], p.valid, h, alpha, beta
+    )
 
 
 @jax.custom_jvp
@@ -133,24 +226,69 @@ def artificial_stress(sigma, rho, eps):
     return -eps * positive_part(sigma) / (rho**2)[:, None, None]
 
 
+def _entries(T):
+    """The entries ``T[:, i, k]`` of an ``(N, dim, dim)`` array as rows of ``(N,)`` arrays."""
+    return [[T[:, i, k] for k in range(T.shape[-1])] for i in range(T.shape[-2])]
+
+
+def _at(rows, j):
+    return [[t[j] for t in row] for row in rows]
+
+
+def _momentum_terms(mb, A_a, A_b, g, pi=None, R_a=None, R_b=None, fn=None):
+    """Per pair and component ``i``: ``m_b ((A_a + A_b)_ik g_k - Pi g_i + f^n (R_a + R_b)_ik g_k)``, the
+    matrices given as rows of component arrays."""
+    dim = len(g)
+    out = []
+    for i in range(dim):
+        t = sum((A_a[i][k] + A_b[i][k]) * g[k] for k in range(dim))
+        if pi is not None:
+            t = t - pi * g[i]
+        if R_a is not None:
+            t = t + fn * sum((R_a[i][k] + R_b[i][k]) * g[k] for k in range(dim))
+        out.append(mb * t)
+    return out
+
+
 def momentum(p: Pairs, mass, rho, sigma, pi=None, R=None, fn=None):
     """Paper eq. (7) in SPH form:
     ``dv_a/dt = sum_b m_b (sigma_a/rho_a^2 + sigma_b/rho_b^2 - Pi_ab I + f_ab^n (R_a + R_b)) . grad_a W_ab``.
     ``pi`` (artificial viscosity) and ``R`` with ``fn`` (artificial stress) are optional.
     """
-    A = sigma / (rho**2)[:, None, None]
-    mb = mass[p.j] * p.valid
-    g = _grad_columns(p)
-    dim = len(g)
-    acc = []
-    for i in range(dim):
-        t = sum((A[:, i, k, None] + A[:, i, k][p.j]) * g[k] for k in range(dim))
-        if pi is not None:
-            t = t - pi * g[i]
+    A = _entries(sigma / (rho**2)[:, None, None])
+    R = None if R is None else _entries(R)
+    own = [[a[:, None] for a in row] for row in A]
+    R_own = None if R is None else [[a[:, None] for a in row] for row in R]
+    R_nbr = None if R is None else _at(R, p.j)
+    terms = _momentum_terms(mass[p.j] * p.valid, own, _at(A, p.j), _grad_columns(p), pi, R_own, R_nbr, fn)
+    return jnp.stack([jnp.sum(t, 1) for t in terms], -1)
+
+
+def momentum_sum(kernel, x, idx, h, mass, rho, sigma, viscosity=None, art_stress=None):
+    """:func:`momentum` on the geometry of :func:`pairs`, summed slot by slot (:func:`slot_sum`).
+
+    ``viscosity=(v, c, alpha, beta)`` adds :func:`artificial_viscosity` with velocities ``v`` and sound speeds
+    ``c``; ``art_stress=(R, w_dx, n)`` adds the artificial stress ``R`` with ``f_ab^n = (W_ab / w_dx)^n``. The
+    kernel value ``W`` is evaluated only for the artificial stress.
+    """
+    n, dim = x.shape
+    xs = _columns(x)
+    A = _entries(sigma / (rho**2)[:, None, None])
+    R = None if art_stress is None else _entries(art_stress[0])
+
+    def body(j, valid):
+        rij, r, w, g = _geometry(kernel, xs, [xa[j] for xa in xs], valid, h, with_w=art_stress is not None)
+        pi = R_b = fn = None
+        if viscosity is not None:
+            v, c, alpha, beta = viscosity
+            dv = [va[j] - va for va in _columns(v)]
+            pi = _viscosity_term(dv, rij, r, c, c[j], rho, rho[j], valid, h, alpha, beta)
         if R is not None:
-            t = t + fn * sum((R[:, i, k, None] + R[:, i, k][p.j]) * g[k] for k in range(dim))
-        acc.append(jnp.sum(mb * t, 1))
-    return jnp.stack(acc, -1)
+            R_b = _at(R, j)
+            fn = (w / art_stress[1]) ** art_stress[2]
+        return _momentum_terms(mass[j] * valid, A, _at(A, j), g, pi, R, R_b, fn)
+
+    return jnp.stack(slot_sum(idx, body, [jnp.zeros(n, x.dtype)] * dim), -1)
 
 
 def _matmul(a, b):

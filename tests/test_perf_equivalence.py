@@ -1,11 +1,13 @@
 """The optimised pair sums of ``jaxforge.physics`` equal the textbook formulas to round-off.
 
-``physics`` builds every pair term from ``(N, K)`` arrays, one per vector component, because batched
-``einsum`` over the short component axes is several times slower on CPU. Here each term is written again
-in its direct tensor form (``einsum`` over whole ``(N, K, dim)`` pair arrays) and compared, in float64 on a
-random cloud with a brute-force neighbour list that has padding slots, 2D and 3D: values and reverse-mode
-gradients agree to a few units of round-off. Equality with a second formula is the point here; the physics
-of these terms is tested against analytic results elsewhere (tests/test_kernels.py).
+``physics`` builds every pair term from per-component arrays, because batched ``einsum`` over the short
+component axes is several times slower on CPU, and the step sums them one neighbour slot at a time
+(``momentum_sum``, ``rate_sums``). Here each term is written again in its direct tensor form (``einsum``
+over whole ``(N, K, dim)`` pair arrays) and compared with both drivers, the ``(N, K)`` functions of
+``Pairs`` and the slot sums, in float64 on a random cloud with a brute-force neighbour list that has padding
+slots (some rows padded in every slot), 2D and 3D: values and reverse-mode gradients agree to a few units
+of round-off. Equality with a second formula is the point here; the physics of these terms is tested
+against analytic results elsewhere (tests/test_kernels.py).
 """
 
 import jax
@@ -46,23 +48,48 @@ def ref_terms(kernel, x, idx, h, v, m, rho, sigma, c, R, w_dx):
     fn = (w / w_dx) ** 4
     T = A[:, None] + A[j] - pi[..., None, None] * jnp.eye(x.shape[1]) + fn[..., None, None] * (R[:, None] + R[j])
     acc = jnp.einsum("nk,nkij,nkj->ni", mb, T, gw)
-    return {"rij": rij, "r": r, "w": w, "grad_w": gw, "L": L, "drho": drho, "pi": pi, "acc": acc}
+    M = jnp.einsum("nk,nki,nkj->nij", vb, -rij, gw)
+    eye = jnp.eye(x.shape[1])
+    ok = (jnp.linalg.det(M) > 0.1)[:, None, None]
+    L_corrected = L @ jnp.where(ok, jnp.linalg.inv(jnp.where(ok, M, eye)), eye)
+    return {
+        "rij": rij,
+        "r": r,
+        "w": w,
+        "grad_w": gw,
+        "L": L,
+        "drho": drho,
+        "pi": pi,
+        "acc": acc,
+        "L_corrected": L_corrected,
+    }
 
 
 def opt_terms(kernel, x, idx, h, v, m, rho, sigma, c, R, w_dx):
+    """The ``(N, K)`` functions of ``physics.Pairs``."""
     p = physics.pairs(kernel, x, idx, h)
     pi = physics.artificial_viscosity(p, v, rho, c, h, 1.0, 2.0)
     acc = physics.momentum(p, m, rho, sigma, pi, R, (p.w / w_dx) ** 4)
+    L = physics.velocity_gradient(p, v, m / rho)
     return {
         "rij": p.rij,
         "r": p.r,
         "w": p.w,
         "grad_w": p.grad_w,
-        "L": physics.velocity_gradient(p, v, m / rho),
+        "L": L,
         "drho": physics.continuity(p, v, m),
         "pi": pi,
         "acc": acc,
+        "L_corrected": L @ physics.gradient_correction(p, m / rho),
     }
+
+
+def slot_terms(kernel, x, idx, h, v, m, rho, sigma, c, R, w_dx):
+    """The slot-by-slot sums the step uses."""
+    acc = physics.momentum_sum(kernel, x, idx, h, m, rho, sigma, (v, c, 1.0, 2.0), (R, w_dx, 4))
+    L, drho = physics.rate_sums(kernel, x, idx, h, v, m, m / rho)
+    L_corrected, drho_corrected = physics.rate_sums(kernel, x, idx, h, v, m, m / rho, correction=True)
+    return {"acc": acc, "L": L, "drho": drho, "L_corrected": L_corrected, "drho_corrected": drho_corrected}
 
 
 def cloud(dim, n=80, seed=0):
@@ -76,7 +103,7 @@ def cloud(dim, n=80, seed=0):
     h = 1.3
     d = np.linalg.norm(x[:, None] - x[None], axis=-1)
     nbr = [np.nonzero((d[i] < 2 * h) & (np.arange(n) != i))[0] for i in range(n)]
-    k = max(len(b) for b in nbr) + 3
+    k = max(len(b) for b in nbr) + 3  # the last 3 slots are padding in every row
     idx = np.full((n, k), n)
     for i, b in enumerate(nbr):
         idx[i, : len(b)] = rng.permutation(b)
@@ -108,11 +135,15 @@ def _jitted(terms, args):
 
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("kernel_name", sorted(KERNELS))
-def test_pair_terms_equal_tensor_formulas(dim, kernel_name):
+@pytest.mark.parametrize("terms", [opt_terms, slot_terms], ids=["pairs", "slots"])
+def test_pair_terms_equal_tensor_formulas(dim, kernel_name, terms):
     with jax.enable_x64(True):
         args = _args(KERNELS[kernel_name], cloud(dim))
-        ref, opt = (_jitted(terms, args)() for terms in (ref_terms, opt_terms))
-        for name in ref:
+        ref, opt = (_jitted(t, args)() for t in (ref_terms, terms))
+        if "drho_corrected" in opt:
+            # The correction changes L only.
+            ref["drho_corrected"] = ref["drho"]
+        for name in opt:
             a, b = np.asarray(ref[name]), np.asarray(opt[name])
             assert a.shape == b.shape, name
             scale = np.max(np.abs(a))
@@ -123,18 +154,19 @@ def test_pair_terms_equal_tensor_formulas(dim, kernel_name):
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-def test_gradients_equal_tensor_formulas(dim):
+@pytest.mark.parametrize("terms", [opt_terms, slot_terms], ids=["pairs", "slots"])
+def test_gradients_equal_tensor_formulas(dim, terms):
     """Reverse mode through the optimised terms equals reverse mode through the tensor formulas."""
     with jax.enable_x64(True):
         kernel, x, idx, h, v, m, rho, sigma, c, R, w_dx = _args(KERNELS["wendland_c2"], cloud(dim, seed=3))
 
         def loss(terms, x, v, rho, sigma):
             t = terms(kernel, x, idx, h, v, m, rho, sigma, c, R, w_dx)
-            return jnp.sum(t["acc"] ** 2) + jnp.sum(t["L"] ** 2) + jnp.sum(t["drho"] ** 2)
+            return sum(jnp.sum(t[k] ** 2) for k in ("acc", "L", "drho", "L_corrected"))
 
         g_ref, g_opt = (
-            jax.jit(jax.grad(lambda *a, t=terms: loss(t, *a), argnums=(0, 1, 2, 3)))(x, v, rho, sigma)
-            for terms in (ref_terms, opt_terms)
+            jax.jit(jax.grad(lambda *a, t=t: loss(t, *a), argnums=(0, 1, 2, 3)))(x, v, rho, sigma)
+            for t in (ref_terms, terms)
         )
         for name, a, b in zip(("x", "v", "rho", "sigma"), g_ref, g_opt):
             a, b = np.asarray(a), np.asarray(b)
