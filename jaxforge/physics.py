@@ -16,8 +16,11 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 from jax import lax
+from jax.ad_checkpoint import checkpoint_name
 
 from jaxforge.safe import safe_div, safe_sqrt
+
+PAIR_SUMS = "pair_sums"  # checkpoint name of the per-particle results of :func:`slot_sum`
 
 
 class Pairs(NamedTuple):
@@ -59,19 +62,43 @@ def pairs(kernel, x, idx, h) -> Pairs:
     return Pairs(j, valid, jnp.stack(rij, -1), r, w, jnp.stack(g, -1))
 
 
-def slot_sum(idx, body, init):
-    """``init + sum_k body(j_k, valid_k)`` over the neighbour slots ``k`` (the columns of ``idx``), where
-    ``j_k`` is slot ``k``'s neighbour of every particle (padding mapped to 0) and ``body`` returns a pytree of
-    per-particle ``(N, ...)`` arrays like ``init``.
+@jax.custom_vjp
+def _gather(cols, j):
+    """``[c[j] for c in cols]`` for ``(N,)`` arrays ``cols``."""
+    return [c[j] for c in cols]
+
+
+def _gather_fwd(cols, j):
+    return _gather(cols, j), (j, [jnp.zeros((0,), c.dtype) for c in cols], cols[0].shape[0])
+
+
+def _gather_bwd(res, cts):
+    # The cotangents are scattered back as the rows of one (N, len(cols)) array: one scatter of rows costs
+    # about what two scatters of single values cost.
+    j, dtypes, n = res
+    table = jnp.zeros((n, len(cts)), jnp.result_type(*cts)).at[j].add(jnp.stack(cts, -1))
+    return [table[:, i].astype(d.dtype) for i, d in enumerate(dtypes)], None
+
+
+_gather.defvjp(_gather_fwd, _gather_bwd)
+
+
+def slot_sum(idx, body, init, table):
+    """``init + sum_k body(b_k, valid_k)`` over the neighbour slots ``k`` (the columns of ``idx``), where
+    ``table`` is a pytree of per-particle ``(N,)`` arrays, ``b_k`` the same pytree at slot ``k``'s neighbour of
+    every particle (particle 0 on padding), ``valid_k`` false on padding, and ``body`` returns a pytree of
+    per-particle arrays like ``init``.
 
     The slots are a ``lax.scan`` over the columns, so one slot's gathers and pair terms fuse into a single pass
     over the particles and only the per-particle sums are carried; on ``(N, K)`` arrays XLA writes the
     gathered operands and the pair terms to memory between its passes and reads them back. A slot that is
     padding for every particle is skipped: jax-md packs each row's neighbours first, so the list's spare
-    capacity costs nothing.
+    capacity costs nothing. Reverse mode recomputes each slot from its inputs rather than storing its terms.
+    The sums are named :data:`PAIR_SUMS` for ``jax.checkpoint`` policies.
     """
     n = idx.shape[0]
     cols = idx.T
+    leaves, tree = jax.tree_util.tree_flatten(table)
 
     @jax.checkpoint
     def one(acc, slot):
@@ -79,11 +106,12 @@ def slot_sum(idx, body, init):
 
         def add(acc):
             valid = col < n
-            return jax.tree_util.tree_map(jnp.add, acc, body(jnp.where(valid, col, 0), valid))
+            b = jax.tree_util.tree_unflatten(tree, _gather(leaves, jnp.where(valid, col, 0)))
+            return jax.tree_util.tree_map(jnp.add, acc, body(b, valid))
 
         return lax.cond(used, add, lambda acc: acc, acc), None
 
-    return lax.scan(one, init, (cols, jnp.any(cols < n, 1)))[0]
+    return checkpoint_name(lax.scan(one, init, (cols, jnp.any(cols < n, 1)))[0], PAIR_SUMS)
 
 
 def _pair_diff(p: Pairs, v):
@@ -147,11 +175,11 @@ def rate_sums(kernel, x, idx, h, v, mass, volume, correction: bool = False, min_
     n, dim = x.shape
     xs, vs = _columns(x), _columns(v)
 
-    def body(j, valid):
-        rij, _, _, g = _geometry(kernel, xs, [xa[j] for xa in xs], valid, h, with_w=False)
-        dv = [va[j] - va for va in vs]
-        vb = volume[j] * valid
-        out = {"L": _outer_terms(vb, dv, g), "div": _divergence_term(mass[j] * valid, dv, g)}
+    def body(b, valid):
+        rij, _, _, g = _geometry(kernel, xs, b["x"], valid, h, with_w=False)
+        dv = [v_b - v_a for v_b, v_a in zip(b["v"], vs)]
+        vb = b["volume"] * valid
+        out = {"L": _outer_terms(vb, dv, g), "div": _divergence_term(b["mass"] * valid, dv, g)}
         if correction:
             out["M"] = _outer_terms(vb, [-c for c in rij], g)
         return out
@@ -160,7 +188,7 @@ def rate_sums(kernel, x, idx, h, v, mass, volume, correction: bool = False, min_
     init = {"L": [[zero] * dim for _ in range(dim)], "div": zero}
     if correction:
         init["M"] = [[zero] * dim for _ in range(dim)]
-    sums = slot_sum(idx, body, init)
+    sums = slot_sum(idx, body, init, {"x": xs, "v": vs, "volume": volume, "mass": mass})
     L = _matrix(sums["L"])
     if correction:
         L = L @ _inverse_or_identity(_matrix(sums["M"]), min_det)
@@ -274,21 +302,27 @@ def momentum_sum(kernel, x, idx, h, mass, rho, sigma, viscosity=None, art_stress
     n, dim = x.shape
     xs = _columns(x)
     A = _entries(sigma / (rho**2)[:, None, None])
-    R = None if art_stress is None else _entries(art_stress[0])
+    table = {"x": xs, "A": A, "mass": mass}
+    R = None
+    if viscosity is not None:
+        v, c, alpha, beta = viscosity
+        vs = _columns(v)
+        table.update(v=vs, c=c, rho=rho)
+    if art_stress is not None:
+        R, w_dx, art_n = art_stress
+        table["R"] = R = _entries(R)
 
-    def body(j, valid):
-        rij, r, w, g = _geometry(kernel, xs, [xa[j] for xa in xs], valid, h, with_w=art_stress is not None)
-        pi = R_b = fn = None
+    def body(b, valid):
+        rij, r, w, g = _geometry(kernel, xs, b["x"], valid, h, with_w=art_stress is not None)
+        pi = fn = None
         if viscosity is not None:
-            v, c, alpha, beta = viscosity
-            dv = [va[j] - va for va in _columns(v)]
-            pi = _viscosity_term(dv, rij, r, c, c[j], rho, rho[j], valid, h, alpha, beta)
-        if R is not None:
-            R_b = _at(R, j)
-            fn = (w / art_stress[1]) ** art_stress[2]
-        return _momentum_terms(mass[j] * valid, A, _at(A, j), g, pi, R, R_b, fn)
+            dv = [v_b - v_a for v_b, v_a in zip(b["v"], vs)]
+            pi = _viscosity_term(dv, rij, r, c, b["c"], rho, b["rho"], valid, h, alpha, beta)
+        if art_stress is not None:
+            fn = (w / w_dx) ** art_n
+        return _momentum_terms(b["mass"] * valid, A, b["A"], g, pi, R, b.get("R"), fn)
 
-    return jnp.stack(slot_sum(idx, body, [jnp.zeros(n, x.dtype)] * dim), -1)
+    return jnp.stack(slot_sum(idx, body, [jnp.zeros(n, x.dtype)] * dim, table), -1)
 
 
 def _matmul(a, b):

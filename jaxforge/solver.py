@@ -313,18 +313,20 @@ def rollout(
     """
     if checkpoint not in (False, True, "nested"):
         raise ValueError(f"checkpoint must be False, True or 'nested', got {checkpoint!r}")
-    # Reverse mode recomputes each step from its input state instead of stacking the step's (N, K) pair
-    # arrays per step: writing and reading that stack costs more than the recomputation (experiments/
-    # throughput.py). The forward run is unchanged.
+    # Reverse mode recomputes each step from its input state, except the per-particle results of its passes
+    # over pairs (a few numbers per particle), which are stored so that the recomputation skips those passes;
+    # the passes' own reverse mode recomputes each neighbour slot (physics.slot_sum). The forward run is
+    # unchanged.
+    remat = functools.partial(jax.checkpoint, policy=jax.checkpoint_policies.save_only_these_names(physics.PAIR_SUMS))
     if member_axis is None:
-        step = jax.checkpoint(make_step(config))
+        step = remat(make_step(config))
     else:
         own_step = make_step(config, update_neighbors=False)
 
         def step(state, nbrs, params):
             return own_step(state, _update_neighbors_together(config, state, nbrs, member_axis), params)
 
-        step = jax.checkpoint(step)
+        step = remat(step)
 
     def one(carry, _):
         s, nb = step(*carry, params)
