@@ -221,12 +221,44 @@ def measure_upsetting(setup, r) -> dict:
     win = (red >= 0.05) & (red <= 0.20)
     full = red <= 0.20
     rel = force[win] / ref[win] - 1.0
-    return {
+    early = (red >= 0.05) & (red <= 0.15)
+    bins = np.arange(0.0, 0.2001, 0.02)
+    by_reduction = {
+        f"{lo:.2f}": float(np.mean(force[sel] / ref[sel] - 1.0))
+        for lo, hi in zip(bins[:-1], bins[1:])
+        if (sel := (red >= lo) & (red < hi) & (ref > 0)).any()
+    }
+    out = {
         "error": rms(rel),
+        "err_5_15": rms(force[early] / ref[early] - 1.0),
+        "mean_err_by_reduction": by_reduction,
         "max_err_5_20": float(np.max(np.abs(rel))),
         "mean_err_5_20": float(np.mean(rel)),
         "err_0_20": rms(force[full] - ref[full]) / rms(ref[full]),
         "max_reduction": float(red.max()),
+    }
+    if dim == 2:
+        out["gap_spread_by_reduction"] = gap_spread(setup, tr, bins)
+    return out
+
+
+def gap_spread(setup, tr, bins) -> dict:
+    """The lattice's pairing into columns, per bin of height reduction: the largest, over the bin's frames, of
+    the coefficient of variation of the gaps between neighbouring particles of the middle row along the
+    free (x) direction. A uniformly stretched lattice keeps it near 0; columns pairing up raise it."""
+    x0 = np.asarray(setup.state.x)
+    rows = np.unique(np.round(x0[:, 1] / float(setup.params.dx), 3))
+    row = np.abs(x0[:, 1] / float(setup.params.dx) - rows[len(rows) // 2]) < 0.25
+    red = np.interp(tr.frames["t"], tr.die_t, -tr.die_offset[:, 1, 1]) / setup.info["height"]
+    cv = []
+    for xs in tr.frames["x"][:, row, 0]:
+        gaps = np.diff(np.sort(xs))
+        cv.append(gaps.std() / gaps.mean())
+    cv = np.asarray(cv)
+    return {
+        f"{lo:.2f}": float(cv[sel].max())
+        for lo, hi in zip(bins[:-1], bins[1:])
+        if (sel := (red >= lo) & (red < hi)).any()
     }
 
 
@@ -341,6 +373,15 @@ def convergence_order(points: list[tuple[float, float]]) -> float | None:
     return float(np.polyfit(dx, e, 1)[0])
 
 
+def extrapolate(points: list[tuple[float, float]], order: float = 1.0) -> dict:
+    """Least-squares fit of ``value = v0 + c dx^order`` through (dx, value) points: ``v0`` is the value
+    extrapolated to ``dx -> 0`` if the error were of that order. (Fitting the order too is not determined
+    by the plate's three pre-asymptotic points: it gave an order of 0.3 and a period 40 % below theory.)"""
+    dx, val = np.asarray(points, float).T
+    c, v0 = np.polyfit(dx**order, val, 1)
+    return {"value": float(v0), "assumed_order": order, "points": len(points)}
+
+
 def pareto_front(points: list[tuple[float, float]]) -> list[int]:
     """Indices of the points (wall time, error) that no other point beats on both, by increasing wall time."""
     order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
@@ -352,10 +393,16 @@ def pareto_front(points: list[tuple[float, float]]) -> list[int]:
     return front
 
 
+def case_order(rows: list[dict]) -> list[str]:
+    """The cases present in ``rows``, in the order of :data:`CASES`."""
+    present = {r["case"] for r in rows}
+    return [c for c in CASES if c in present]
+
+
 def summarise(rows: list[dict]) -> dict:
     """Per case: the convergence order of each setting, the Pareto front, and the cheapest run per target."""
     out = {}
-    for case in dict.fromkeys(r["case"] for r in rows):
+    for case in case_order(rows):
         done = [r for r in rows if r["case"] == case and "error" in r and not r["reference"]]
         orders = {}
         for setting in dict.fromkeys(r["setting"] for r in done):
@@ -368,11 +415,16 @@ def summarise(rows: list[dict]) -> dict:
             if ok:
                 best = min(ok, key=lambda r: r["wall_s"])
                 picks[f"{target:g}"] = {k: best[k] for k in ("setting", "n", "dx", "particles", "error", "wall_s")}
+        base = sorted((r for r in done if r["setting"] == "baseline" and "period" in r), key=lambda r: r["dx"])
+        extrapolated = extrapolate([(r["dx"], r["period"]) for r in base]) if len(base) >= 2 else None
         out[case] = {
             "orders": orders,
             "pareto": [{k: done[i][k] for k in ("setting", "n", "error", "wall_s")} for i in front],
             "cheapest_for_error": picks,
         }
+        if extrapolated is not None:
+            extrapolated["relative_to_reference"] = extrapolated["value"] / base[0]["period_theory"] - 1.0
+            out[case]["extrapolated"] = extrapolated
     return out
 
 
@@ -382,14 +434,18 @@ def plot(rows: list[dict], path: pathlib.Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    cases = list(dict.fromkeys(r["case"] for r in rows))
-    fig, axes = plt.subplots(1, len(cases), figsize=(5.2 * len(cases), 4.4), squeeze=False)
+    cases = case_order(rows)
+    cols = min(len(cases), 2)
+    rows_ = -(-len(cases) // cols)
+    fig, axes = plt.subplots(rows_, cols, figsize=(6.2 * cols, 4.6 * rows_), squeeze=False)
+    for ax in axes.flat[len(cases) :]:
+        ax.set_visible(False)
     markers = dict(zip([s.name for s in SETTINGS], "os^vDx+"))
-    for ax, case in zip(axes[0], cases):
+    for ax, case in zip(axes.flat, cases):
         done = [r for r in rows if r["case"] == case and np.isfinite(r.get("error", np.nan)) and not r["reference"]]
         done = [r for r in done if r["error"] > 0]
         for setting in dict.fromkeys(r["setting"] for r in done):
-            rs = sorted((r for r in done if r["setting"] == setting), key=lambda r: r["wall_s"])
+            rs = sorted((r for r in done if r["setting"] == setting), key=lambda r: r["n"])
             key = "stress toggled" if setting.startswith("artificial stress") else setting
             ax.loglog(
                 [r["wall_s"] for r in rs], [r["error"] for r in rs], marker=markers.get(key, "o"), ms=5, label=setting
@@ -447,6 +503,9 @@ def main(argv=None):
     ap.add_argument("--cases", nargs="+", default=None, help=f"cases to run, from {list(CASES)} (default: all)")
     ap.add_argument("--x64", action="store_true", help="run only the float64 runs, in float64 (used internally)")
     ap.add_argument("--rows-out", type=pathlib.Path, help="with --x64: write the rows here instead of the results")
+    ap.add_argument(
+        "--merge", action="store_true", help="replace only the selected cases' rows in the existing results file"
+    )
     a = ap.parse_args(argv)
     names = a.cases or (["upsetting-2d"] if a.quick else list(CASES))
     unknown = [c for c in names if c not in CASES]
@@ -462,6 +521,7 @@ def main(argv=None):
     cases = [CASES[c] for c in names]
     t0 = time.perf_counter()
     load0 = os.getloadavg()[0]
+    engine = None if a.x64 else engine_info()
     print(f"{'float64' if a.x64 else 'float32'} runs, cases {names}", flush=True)
     rows = run_rows(cases, a.quick, a.x64)
     if a.x64:
@@ -470,8 +530,27 @@ def main(argv=None):
             return
     else:
         rows += run_x64_process(names, a.quick)
-    press_errors(rows)
     total = time.perf_counter() - t0
+
+    import platform
+
+    run = {
+        "command": "python experiments/convergence.py " + " ".join(sys.argv[1:] if argv is None else argv),
+        "cases": names,
+        "total_s": total,
+        "load_avg_1min": [load0, os.getloadavg()[0]],
+        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(), "jax": jax.__version__},
+        "engine": engine,
+    }
+    tag = "convergence_quick" if a.quick else "convergence"
+    path = RESULTS / f"{tag}.json"
+    runs = []
+    if a.merge and path.exists():
+        old = json.loads(path.read_text())
+        runs = old["runs"]
+        rows = [r for r in old["rows"] if r["case"] not in names] + rows
+    runs.append(run)
+    press_errors(rows)
     summary = summarise(rows)
 
     print("\ncase          setting              order  points")
@@ -479,6 +558,9 @@ def main(argv=None):
         for setting, o in s["orders"].items():
             order = "  -  " if o["order"] is None else f"{o['order']:5.2f}"
             print(f"{case:13s} {setting:20s} {order}  {o['points']}")
+        if "extrapolated" in s:
+            e = s["extrapolated"]
+            print(f"{case:13s} baseline extrapolated to dx -> 0 at order {e['assumed_order']:g}: {e['value']:.4g}")
     print("\ncheapest run reaching each error:")
     for case, s in summary.items():
         for target, p in s["cheapest_for_error"].items():
@@ -488,23 +570,16 @@ def main(argv=None):
             )
     print(f"\ntotal {total:.0f} s (1-min load average at start {load0:.1f}, at end {os.getloadavg()[0]:.1f})")
 
-    import platform
-
     result = {
-        "command": "python experiments/convergence.py " + " ".join(sys.argv[1:] if argv is None else argv),
-        "total_s": total,
-        "load_avg_1min": [load0, os.getloadavg()[0]],
-        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(), "jax": jax.__version__},
-        "engine": engine_info(),
         "note": "wall times measured on a shared 2-core CPU under load; compile time apart",
+        "runs": runs,
         "summary": summary,
         "rows": rows,
     }
     RESULTS.mkdir(parents=True, exist_ok=True)
-    tag = "convergence_quick" if a.quick else "convergence"
-    (RESULTS / f"{tag}.json").write_text(json.dumps(result, indent=1))
+    path.write_text(json.dumps(result, indent=1))
     plot(rows, RESULTS / f"{tag}.png")
-    print(f"saved {RESULTS / tag}.json and .png")
+    print(f"saved {path} and {RESULTS / tag}.png")
 
 
 if __name__ == "__main__":

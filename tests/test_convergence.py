@@ -63,3 +63,10 @@ def test_press_error_against_the_finest_baseline():
     assert s["cheapest_for_error"]["0.02"]["setting"] == "cubic spline"
     assert s["cheapest_for_error"]["0.01"]["n"] == 20
     assert "0.001" not in s["cheapest_for_error"]
+
+
+def test_first_order_extrapolation():
+    pts = [(d, 0.2541 + 3.0 * d) for d in (0.005, 0.0033, 0.0025)]
+    assert cv.extrapolate(pts)["value"] == pytest.approx(0.2541, rel=1e-9)
+    pts = [(d, 0.2541 + 3.0 * d**2) for d in (0.005, 0.0033, 0.0025)]
+    assert cv.extrapolate(pts, order=2.0)["value"] == pytest.approx(0.2541, rel=1e-9)
