@@ -255,8 +255,8 @@ def artificial_stress(sigma, rho, eps):
 
 
 def _entries(T):
-    """The entries ``T[:, i, k]`` of an ``(N, dim, dim)`` array as rows of ``(N,)`` arrays."""
-    return [[T[:, i, k] for k in range(T.shape[-1])] for i in range(T.shape[-2])]
+    """The entries ``T[..., i, k]`` of a ``(..., dim, dim)`` array as rows of ``(...)`` arrays."""
+    return [[T[..., i, k] for k in range(T.shape[-1])] for i in range(T.shape[-2])]
 
 
 def _at(rows, j):
@@ -325,33 +325,38 @@ def momentum_sum(kernel, x, idx, h, mass, rho, sigma, viscosity=None, art_stress
     return jnp.stack(slot_sum(idx, body, [jnp.zeros(n, x.dtype)] * dim, table), -1)
 
 
-def _matmul(a, b):
-    """``a @ b`` for stacks of small matrices, written out (a batched dot of 2x2/3x3 is slow on CPU)."""
-    dim = a.shape[-1]
-    return jnp.stack(
-        [jnp.stack([sum(a[..., i, k] * b[..., k, j] for k in range(dim)) for j in range(dim)], -1) for i in range(dim)],
-        -2,
-    )
-
-
 def jaumann_rate(S, L, G):
     """Paper eq. (9)-(11): ``dS/dt = 2G (eps_dot - tr(eps_dot)/3 I) + Omega S - S Omega``.
 
     In 2D the stored ``S`` is the in-plane block; its trace carries ``-S_zz``, whose rate
     ``-2G tr(eps_dot)/3`` follows from the same formula.
     """
-    eps_dot = 0.5 * (L + jnp.swapaxes(L, -1, -2))
-    omega = 0.5 * (L - jnp.swapaxes(L, -1, -2))
-    eye = jnp.eye(S.shape[-1], dtype=S.dtype)
-    tr = jnp.trace(eps_dot, axis1=-2, axis2=-1)[:, None, None]
-    return 2.0 * G[:, None, None] * (eps_dot - tr / 3.0 * eye) + _matmul(omega, S) - _matmul(S, omega)
+    # Written out per entry: on (N, dim, dim) arrays XLA's CPU code for the tiny trailing axes (and for their
+    # reverse mode) is several times slower.
+    dim = S.shape[-1]
+    s, l = _entries(S), _entries(L)
+    eps = [[0.5 * (l[i][j] + l[j][i]) for j in range(dim)] for i in range(dim)]
+    om = [[0.5 * (l[i][j] - l[j][i]) for j in range(dim)] for i in range(dim)]
+    tr3 = sum(eps[i][i] for i in range(dim)) / 3.0
+    return _matrix(
+        [
+            [
+                2.0 * G * (eps[i][j] - tr3 if i == j else eps[i][j])
+                + sum(om[i][k] * s[k][j] for k in range(dim))
+                - sum(s[i][k] * om[k][j] for k in range(dim))
+                for j in range(dim)
+            ]
+            for i in range(dim)
+        ]
+    )
 
 
 def deviator_norm_sq(S):
     """``S:S`` of the full 3D deviator (2D adds ``S_zz^2 = trace(S)^2``)."""
-    ss = jnp.sum(S * S, axis=(-2, -1))
+    s = _entries(S)
+    ss = sum(t * t for row in s for t in row)
     if S.shape[-1] == 2:
-        ss = ss + jnp.trace(S, axis1=-2, axis2=-1) ** 2
+        ss = ss + (s[0][0] + s[1][1]) ** 2
     return ss
 
 
