@@ -8,7 +8,8 @@ Cases (``--cases``):
   5 % the speed ramp's elastic ringing dominates; it does not shrink with ``dx`` (its period is set by the
   block height), so it is reported apart, as ``err_0_20`` (the RMS force error over 0-20 % over the RMS
   reference force). Beyond about 22 % the square lattice pairs into columns (README, upsetting), so the
-  runs stop at 21 %.
+  runs stop at 21 %. Also kept: the error over 5-15 %, the mean signed error per 2 % of reduction, and in 2D
+  the spread of the gaps between neighbouring particles of the middle row (a measure of pairing).
 * ``upsetting-3d``: the same for a 0.12 m cylinder against the exact axisymmetric solution
   (``axisymmetric_force``) on the lattice's actual cross-section.
 * ``plate``: the oscillating cantilever plate (Gray et al. 2001). Error: the period (twice the tip's first
@@ -33,14 +34,24 @@ Writes ``experiments/results/convergence.json`` and ``convergence.png`` (error a
 with the Pareto front: the runs no other run beats on both error and wall time)::
 
     nice -n 10 python experiments/convergence.py                      # the full study
-    python experiments/convergence.py --quick                         # smoke: upsetting-2d, two coarse runs
-    python experiments/convergence.py --cases plate press-2d          # a selection
+    python experiments/convergence.py --quick                         # smoke: upsetting-2d, three coarse runs
+    python experiments/convergence.py --cases plate press-2d --merge  # rerun a selection into the results
+
+Findings of the full run (README, "Accuracy against cost"): at fixed ``h/dx`` the upsetting force error does
+not fall with resolution (order -0.24 in 2D, -0.28 in 3D). It is not float32 round-off (float64 agrees to 0.05
+points) nor the neighbour list (every skin agrees). In 3D the force is 2.6-2.8 % low at every spacing and
+6.9 % low at ``h = 1.5 dx``, so it is not the bulk lattice moment either (0.979 at 1.3 dx, 1.0006 at 1.5 dx).
+In 2D the force falls below the reference late in the stroke, more at finer spacing, while the gap spread
+grows alike at every spacing; the causes are not found. The plate's period converges at order 0.68 (a
+first-order extrapolation gives +11 % over thin-plate theory); press-2d's die travel at order 1.5 against its
+50-cell run.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import os
 import pathlib
@@ -480,7 +491,8 @@ def run_x64_process(names: list[str], quick: bool) -> list[dict]:
 
 def engine_info() -> dict:
     """Which engine ran: the imported package's path, the repository's HEAD, and whether any of the package's
-    ``.py`` files differs from HEAD (others edit the shared tree; a snapshot of HEAD can run instead)."""
+    ``.py`` files differs from HEAD (others edit the shared tree; a snapshot of HEAD can run instead), and a
+    digest of those files that identifies the engine whichever commit it came from."""
     import jaxforge
 
     pkg = pathlib.Path(jaxforge.__file__).resolve().parent
@@ -489,12 +501,19 @@ def engine_info() -> dict:
     def git(*args):
         return subprocess.run(["git", "-C", str(repo), *args], capture_output=True, text=True).stdout
 
-    differs = []
+    differs, digest = [], hashlib.sha256()
     for f in sorted(pkg.rglob("*.py")):
         rel = "jaxforge/" + f.relative_to(pkg).as_posix()
-        if git("show", f"HEAD:{rel}") != f.read_text():
+        text = f.read_text()
+        digest.update(rel.encode() + b"\0" + text.encode())
+        if git("show", f"HEAD:{rel}") != text:
             differs.append(rel)
-    return {"jaxforge": str(pkg), "git_head": git("rev-parse", "HEAD").strip(), "differs_from_head": differs}
+    return {
+        "jaxforge": str(pkg),
+        "git_head": git("rev-parse", "HEAD").strip(),
+        "differs_from_head": differs,
+        "sources_sha256": digest.hexdigest(),
+    }
 
 
 def main(argv=None):
