@@ -42,7 +42,8 @@ not fall with resolution (order -0.24 in 2D, -0.28 in 3D). It is not float32 rou
 points) nor the neighbour list (every skin agrees). In 3D the force is 2.6-2.8 % low at every spacing and
 6.9 % low at ``h = 1.5 dx``, so it is not the bulk lattice moment either (0.979 at 1.3 dx, 1.0006 at 1.5 dx).
 In 2D the force falls below the reference late in the stroke, more at finer spacing, while the gap spread
-grows alike at every spacing; the causes are not found. The plate's period converges at order 0.68 (a
+grows alike at every spacing. At 40 cells and 10 m/s the drop doubles, so it grows as the artificial-viscosity
+stress shrinks (finer h, lower speed, alpha = 0): a mode that viscosity damps. Neither cause is confirmed. The plate's period converges at order 0.68 (a
 first-order extrapolation gives +11 % over thin-plate theory); press-2d's die travel at order 1.5 against its
 50-cell run.
 """
