@@ -5,9 +5,8 @@ Cases (``--cases``):
 * ``upsetting-2d``: frictionless plane-strain upsetting of a 0.2 m square Al 6061 block at 20 m/s. Error: the
   RMS relative error of the upper-die force against the exact homogeneous elastic-plastic plane-strain
   solution (``plane_strain_force(elastic=True)``) over 5-20 % height reduction, sampled at every step. Below
-  5 % the speed ramp's elastic ringing dominates; it does not shrink with ``dx`` (its period is set by the
-  block height), so it is reported apart, as ``err_0_20`` (the RMS force error over 0-20 % over the RMS
-  reference force). Beyond about 22 % the square lattice pairs into columns (README, upsetting), so the
+  5 % the start of the stroke (speed ramp, elastic transient) dominates and does not shrink with ``dx``, so it
+  is reported apart, as ``err_0_20`` (the RMS force error over 0-20 % over the RMS reference force). Beyond about 22 % the square lattice pairs into columns (README, upsetting), so the
   runs stop at 21 %. Also kept: the error over 5-15 %, the mean signed error per 2 % of reduction, and in 2D
   the spread of the gaps between neighbouring particles of the middle row (a measure of pairing).
 * ``upsetting-3d``: the same for a 0.12 m cylinder against the exact axisymmetric solution
