@@ -2,9 +2,11 @@
 steps, without checkpointing, with ``checkpoint=True`` (one checkpoint per saved frame) and with
 ``checkpoint="nested"`` (each frame interval also split into checkpointed blocks of ``isqrt`` steps).
 
-Scene: ``press-2d`` (10 x 10 particles, force-driven upper die, contact, friction, plasticity), run for
-``n_steps`` with 10 saved frames (``save_every = n_steps / 10``). The outcome differentiated is the die's
-final height with respect to the applied force, yield stress, hardening modulus and friction.
+Scenes (``--scene``): ``press-2d`` (10 x 10 particles, force-driven upper die, contact, friction, plasticity)
+or ``impression-die-2d`` (at ``--dx``, default 0.04 m: 140 particles, real moduli, the scene's mass scaling
+and 30 ms force ramp), run for ``n_steps`` with 10 saved frames (``save_every = n_steps / 10``). The outcome
+differentiated is the force-driven die's final travel with respect to the applied force (a factor on the
+scene's force schedule), yield stress, hardening modulus and friction.
 
 Memory is XLA's buffer assignment of the compiled program (``compiled.memory_analysis()``): temporaries
 plus arguments plus outputs, i.e. the peak device memory the program needs; it is known before running,
@@ -14,6 +16,7 @@ the output.
 
     python experiments/gradient_cost.py            # 100 ... 10000 steps
     python experiments/gradient_cost.py --quick    # smoke run, 20 and 40 steps
+    python experiments/gradient_cost.py --scene impression-die-2d --steps 100 1000 10000 --repeats 1
 """
 
 from __future__ import annotations
@@ -38,12 +41,17 @@ MODES = {"none": False, "per frame": True, "nested": "nested"}
 N_FRAMES = 10
 
 
-def with_values(params, theta):
+def with_values(params, theta, die: int):
+    """``params`` with ``theta = (force, sigma_y, H, friction)``: the force-driven die's schedule scaled so that
+    its largest value is ``force``, the material's yield and hardening, friction on every die."""
     force, sigma_y, hardening, mu = theta
-    material = params.material._replace(sigma_y=jnp.reshape(sigma_y, (1,)), H=jnp.reshape(hardening, (1,)))
-    lower, upper = params.dies
-    dies = (lower._replace(friction=mu), upper._replace(force_values=jnp.reshape(force, (1,)), friction=mu))
-    return params._replace(material=material, dies=dies)
+    material = params.material._replace(
+        sigma_y=jnp.full_like(params.material.sigma_y, sigma_y), H=jnp.full_like(params.material.H, hardening)
+    )
+    dies = [d._replace(friction=mu) for d in params.dies]
+    schedule = dies[die].force_values
+    dies[die] = dies[die]._replace(force_values=schedule * (force / jnp.max(schedule)))
+    return params._replace(material=material, dies=tuple(dies))
 
 
 def peak_bytes(compiled) -> int:
@@ -62,21 +70,23 @@ def timed(compiled, theta, repeats: int):
 
 def measure(setup, nbrs, theta, n_steps: int, repeats: int, max_bytes: float) -> list[dict]:
     save_every = n_steps // N_FRAMES
+    die = setup.info["upper_die"]
+    axis = jnp.asarray(setup.config.dies[die].axis)
 
-    def height(th, checkpoint=False):
+    def travel(th, checkpoint=False):
         state, new_nbrs, _ = rollout(
             setup.config,
-            with_values(setup.params, th),
+            with_values(setup.params, th, die),
             setup.state,
             nbrs,
             n_saves=N_FRAMES,
             save_every=save_every,
             checkpoint=checkpoint,
         )
-        return setup.info["height"] + state.dies.offset[1, 1], new_nbrs.did_buffer_overflow
+        return state.dies.offset[die] @ axis, new_nbrs.did_buffer_overflow
 
     t0 = time.perf_counter()
-    forward = jax.jit(height).lower(theta).compile()
+    forward = jax.jit(travel).lower(theta).compile()
     fwd_compile = time.perf_counter() - t0
     value, overflow = forward(theta)
     if bool(overflow):
@@ -86,7 +96,7 @@ def measure(setup, nbrs, theta, n_steps: int, repeats: int, max_bytes: float) ->
     rows = []
     for mode, checkpoint in MODES.items():
         t0 = time.perf_counter()
-        grad = jax.jit(jax.grad(lambda th, c=checkpoint: height(th, c)[0])).lower(theta).compile()
+        grad = jax.jit(jax.grad(lambda th, c=checkpoint: travel(th, c)[0])).lower(theta).compile()
         compile_s = time.perf_counter() - t0
         nbytes = peak_bytes(grad)
         row = {
@@ -100,7 +110,7 @@ def measure(setup, nbrs, theta, n_steps: int, repeats: int, max_bytes: float) ->
             "memory_ratio": nbytes / fwd_bytes,
             "grad_s": None,
             "time_ratio": None,
-            "die_travel_m": setup.info["height"] - float(value),
+            "die_travel_m": float(value),
             "neighbour_overflow": bool(overflow),
         }
         if nbytes <= max_bytes:
@@ -153,24 +163,39 @@ def main(argv=None):
     parser.add_argument("--steps", type=int, nargs="+", default=[100, 300, 1000, 3000, 10000])
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per program (median)")
     parser.add_argument("--max-gib", type=float, default=4.0, help="do not run programs needing more memory")
-    parser.add_argument("--force", type=float, default=8e4, help="applied force [N/m]")
+    parser.add_argument("--scene", default="press-2d", choices=["press-2d", "impression-die-2d"])
+    parser.add_argument("--dx", type=float, default=None, help="particle spacing [m] (impression-die-2d: 0.04)")
+    parser.add_argument(
+        "--force", type=float, default=None, help="applied force (press-2d: 8e4 N/m; impression-die-2d: 4e5 N)"
+    )
     args = parser.parse_args(argv)
     steps, repeats = ([20, 40], 1) if args.quick else (args.steps, args.repeats)
     bad = [n for n in steps if n <= 0 or n % N_FRAMES]
     if bad:
         parser.error(f"step counts {bad} must be positive multiples of {N_FRAMES}")
-    setup = jf.build_scene("press-2d", force=args.force, hardening=1e6)
+    if args.scene == "press-2d":
+        force = 8e4 if args.force is None else args.force
+        setup = jf.build_scene("press-2d", force=force, hardening=1e6, dx=args.dx or 0.01)
+    else:
+        force = 4e5 if args.force is None else args.force
+        setup = jf.build_scene("impression-die-2d", force=force, dx=args.dx or 0.04)
     # Room for the compressed block: the neighbour list is allocated once, outside the differentiated run.
     nbrs = allocate_neighbors(setup.config, setup.state, capacity_multiplier=2.0)
     p = setup.params
-    theta = jnp.array([p.dies[1].force_values[0], p.material.sigma_y[0], p.material.H[0], p.dies[1].friction])
+    die = setup.info["upper_die"]
+    theta = jnp.array([jnp.max(p.dies[die].force_values), p.material.sigma_y[0], p.material.H[0], p.dies[die].friction])
     machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, {jax.devices()[0].platform}"
-    print(f"press-2d, {setup.state.x.shape[0]} particles, {N_FRAMES} frames; {machine}; load {os.getloadavg()}")
+    print(
+        f"{args.scene}, {setup.state.x.shape[0]} particles, dt {float(p.dt):.3g} s, {N_FRAMES} frames; {machine}; "
+        f"load {os.getloadavg()}"
+    )
     RESULTS.mkdir(parents=True, exist_ok=True)
-    stem = "gradient_cost_quick" if args.quick else "gradient_cost"
+    stem = "gradient_cost" + ("" if args.scene == "press-2d" else "_" + args.scene) + ("_quick" if args.quick else "")
     meta = {
-        "scene": "press-2d",
-        "force": args.force,
+        "scene": args.scene,
+        "dx": float(p.dx),
+        "dt": float(p.dt),
+        "force": force,
         "n_particles": int(setup.state.x.shape[0]),
         "n_frames": N_FRAMES,
         "dtype": str(setup.state.x.dtype),

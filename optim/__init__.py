@@ -22,7 +22,7 @@ Example::
 
 from optim import objectives
 from optim.params import KNOWN, Bound, ParameterSpace, affine_blank
-from optim.problem import NonFiniteGradient, OptimResult, Outcome, Problem, minimize, to_host
+from optim.problem import NonFiniteGradient, OptimResult, Outcome, Problem, lbfgsb, minimize, to_host
 
 __all__ = [
     "objectives",
@@ -35,5 +35,6 @@ __all__ = [
     "Outcome",
     "Problem",
     "minimize",
+    "lbfgsb",
     "to_host",
 ]

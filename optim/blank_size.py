@@ -7,11 +7,16 @@ the same compiled program and has a gradient. The loss is
     height / height0 + penalty * (max(0, target - fill)^2 + flash^2)
 
 with the smooth fill fraction of the closed cavity and the smooth flash mass fraction of
-:mod:`jaxforge.outcomes` at the end of the run; Adam minimises it on the normalised height.
+:mod:`jaxforge.outcomes` at the end of the run; Adam minimises it on the normalised height, its step decaying
+(cosine) from ``--lr`` to zero over the iterations.
 
-The answer is checked against a brute-force sweep of heights (step ``dx / 4``, quick: ``dx / 2``): the smallest swept height whose
-smooth fill reaches the target without flash must lie within one particle spacing of the optimum. The hard
-(0/1) fill and flash of each swept run are reported beside the smooth ones.
+The answer is checked against a brute-force sweep of heights (step ``dx / 4``): the smallest swept height
+whose smooth fill reaches the target without flash must lie within one particle spacing of the optimum. The
+hard (0/1) fill and flash of each swept run are reported beside the smooth ones.
+
+``--quick`` runs the coarse size (dx = 0.04 m, real moduli, the scene's mass scaling: 140 particles, 7060
+steps to 0.05 s) at the press capacity 8e5 N, which closes the die over a blank of the cavity's area; with
+scaled moduli the blank is compressible and the contact soft, and fill hardly depends on the blank's size.
 
 Command line::
 
@@ -51,28 +56,29 @@ def blank_problem(setup, *, lo: float, hi: float, target: float, penalty: float)
         fill, flash = measures(out)
         return out.values["blank_height"] / h0 + penalty * (jnp.maximum(target - fill, 0.0) ** 2 + flash**2)
 
-    return Problem(space, loss), Problem(space, measures)
+    # The rollout's per-step checkpoint alone keeps the stored states small at the scripts' sizes.
+    return Problem(space, loss, checkpoint=False), Problem(space, measures, checkpoint=False)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="scene at dx = 20 mm, few iterations, coarse sweep")
+    ap.add_argument("--quick", action="store_true", help="coarse scene (dx = 40 mm, real moduli), few iterations")
     ap.add_argument("--size", default=None, help="scene size from optim.common.IMPRESSION_SIZES (default full)")
-    ap.add_argument("--force", type=float, default=6.0e5, help="constant press force [N]")
-    ap.add_argument("--end-time", type=float, default=0.06, help="simulated time [s]")
-    ap.add_argument("--lo", type=float, default=0.38, help="smallest blank height [m]")
-    ap.add_argument("--hi", type=float, default=0.42, help="largest blank height [m]")
-    ap.add_argument("--start", type=float, default=0.42, help="starting blank height [m]")
-    ap.add_argument("--sweep-step", type=float, default=None, help="sweep step [m] (default dx/4; quick: dx/2)")
+    ap.add_argument("--force", type=float, default=8.0e5, help="press force once ramped up [N]")
+    ap.add_argument("--end-time", type=float, default=0.05, help="simulated time [s]")
+    ap.add_argument("--lo", type=float, default=0.36, help="smallest blank height [m]")
+    ap.add_argument("--hi", type=float, default=0.44, help="largest blank height [m]")
+    ap.add_argument("--start", type=float, default=0.44, help="starting blank height [m]")
+    ap.add_argument("--sweep-step", type=float, default=None, help="sweep step [m] (default dx/4)")
     ap.add_argument("--target", type=float, default=0.98, help="smooth fill fraction that counts as filled")
     ap.add_argument("--flash-tol", type=float, default=0.01, help="smooth flash mass fraction that counts as none")
     ap.add_argument("--penalty", type=float, default=1000.0)
     ap.add_argument("--iters", type=int, default=None)
-    ap.add_argument("--lr", type=float, default=0.05, help="Adam step in normalised units")
+    ap.add_argument("--lr", type=float, default=0.15, help="initial Adam step in normalised units (cosine decay)")
     ap.add_argument("--out", default=RESULTS)
     a = ap.parse_args(argv)
-    size = a.size or ("quick" if a.quick else "full")
-    n_iter = a.iters or (6 if a.quick else 30)
+    size = a.size or ("coarse" if a.quick else "full")
+    n_iter = a.iters or (8 if a.quick else 30)
     scale = np.sqrt(max(a.hi, 0.40) / 0.40)
     setup = impression_setup(size, force=a.force, end_time=a.end_time, cutoff_scale=float(scale) * 1.001)
     dx = float(setup.info["dx"])
@@ -84,12 +90,12 @@ def main(argv=None):
         f"force {a.force:.3g} N, blank width {setup.info['blank_width']} m"
     )
 
-    res = minimize(loss_problem, start, optimizer=optax.adam(a.lr), n_iter=n_iter)
+    res = minimize(loss_problem, start, optimizer=optax.adam(optax.cosine_decay_schedule(a.lr, n_iter)), n_iter=n_iter)
     h_opt = res.values["blank_height"]
     print(f"optimum: blank height {h_opt:.4f} m after {res.n_iter} iterations ({res.wall_time_s:.1f} s)")
 
     sweep = []
-    step = a.sweep_step or (dx / 2 if a.quick else dx / 4)
+    step = a.sweep_step or dx / 4
     for h in np.linspace(a.lo, a.hi, int(round((a.hi - a.lo) / step)) + 1):
         z = measure_problem.z({"blank_height": float(h)})
         fill_s, flash_s = (float(v) for v in measure_problem.value(z))

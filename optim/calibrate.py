@@ -2,15 +2,22 @@
 
 The "measurement" is a plane-strain upsetting run (``upsetting-2d``) of a material with known ``sigma_y`` and
 ``H``, simulated at a *different* particle spacing from the one fitted, sampled at a few strokes in the plastic
-range and perturbed with Gaussian noise. The fit minimises the mean squared force misfit with Adam on the
-log-normalised parameters, differentiating through the whole rollout.
+range and perturbed with Gaussian noise. The fit minimises the mean squared force misfit on the
+log-normalised parameters with L-BFGS-B (:func:`optim.lbfgsb`), each evaluation a reverse-mode gradient
+through the whole rollout.
 
-Because the two resolutions differ, the fitted values carry the model's discretisation error (the SPH force at
-a given stroke depends on the spacing, mostly through the artificial viscosity's stress ``~ alpha rho c h
-eps_dot``), so the recovered values are compared with the truth and the difference is reported, not hidden.
+Because the two resolutions differ, the fitted values carry the model's discretisation error, so the
+recovered values are compared with the truth and the difference is reported, not hidden. The default case is
+chosen so that this error is small: 10 and 12 particles across the block (dx 0.02 m and 0.0167 m), 10 m/s,
+strokes from 3 % to 18 % height reduction (below the ~20 % where the square lattice starts to buckle into
+columns and the force drops). There the two resolutions' curves differ by 0.5 % on average, while hardening
+adds 25 % to the flow stress over the fitted range, so H is identifiable. The quick case (6 and 8 particles
+across, 20 m/s, 10 % reduction) is a smoke run: its curves differ by ~10 % between resolutions and the
+recovered values are off by as much.
 
-Command line (``--quick``: coarser spacings and fewer iterations)::
+Command line::
 
+    python -m optim.calibrate            # dx 0.02 m fitted to dx 0.0167 m, 2 % noise
     python -m optim.calibrate --quick
 """
 
@@ -24,13 +31,12 @@ import time
 
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from jaxforge.scenes import Setup, build
 from jaxforge.solver import simulate
 from optim import objectives
 from optim.params import ParameterSpace
-from optim.problem import Problem, minimize, to_host
+from optim.problem import Problem, lbfgsb, to_host
 
 RESULTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "experiments", "results")
 
@@ -71,20 +77,17 @@ def calibration_problem(setup: Setup, strokes, force, bounds: dict) -> Problem:
     return Problem(space, misfit)
 
 
-def calibrate(setup: Setup, strokes, force, start: dict, bounds: dict, *, n_iter: int = 40, lr: float = 0.1, **kw):
-    """Fit ``start``'s parameters (``sigma_y``, ``H``) of ``setup`` to the measured ``(strokes, force)``.
-
-    Adam with a cosine-decaying step from ``lr`` (normalised units): the misfit's valley along which the two
-    parameters trade against each other is narrow, and a constant step keeps Adam's momentum oscillating
-    across it. Returns ``(problem, OptimResult)``."""
+def calibrate(setup: Setup, strokes, force, start: dict, bounds: dict, *, max_evals: int = 30, **kw):
+    """Fit ``start``'s parameters (``sigma_y``, ``H``) of ``setup`` to the measured ``(strokes, force)`` with
+    L-BFGS-B on the misfit of :func:`calibration_problem` (at most ``max_evals`` gradient evaluations; ``kw``
+    to :func:`optim.lbfgsb`). Returns ``(problem, OptimResult)``."""
     problem = calibration_problem(setup, strokes, force, bounds)
-    optimizer = optax.adam(optax.cosine_decay_schedule(lr, n_iter))
-    return problem, minimize(problem, start, optimizer=optimizer, n_iter=n_iter, **kw)
+    return problem, lbfgsb(problem, start, max_evals=max_evals, **kw)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="coarse spacings, few iterations (smoke test)")
+    ap.add_argument("--quick", action="store_true", help="coarse spacings, few evaluations (smoke test)")
     ap.add_argument("--dx", type=float, default=None, help="particle spacing of the fit [m]")
     ap.add_argument("--dx-truth", type=float, default=None, help="particle spacing of the measured curve [m]")
     ap.add_argument("--speed", type=float, default=None, help="die speed [m/s] (10; quick: 20)")
@@ -94,15 +97,14 @@ def main(argv=None):
     ap.add_argument("--start", type=float, nargs=2, default=(35e6, 120e6), help="start sigma_y H [Pa]")
     ap.add_argument("--noise", type=float, default=0.02, help="noise std as a fraction of the peak force")
     ap.add_argument("--points", type=int, default=16, help="measured points")
-    ap.add_argument("--iters", type=int, default=None)
-    ap.add_argument("--lr", type=float, default=0.1, help="initial Adam step in normalised units")
+    ap.add_argument("--evals", type=int, default=None, help="most rollouts of the fit (30; quick: 15)")
     ap.add_argument("--out", default=RESULTS)
     a = ap.parse_args(argv)
     dx = a.dx or (0.0333333 if a.quick else 0.02)
     dx_truth = a.dx_truth or (0.025 if a.quick else 0.0166667)
     a.speed = a.speed or (20.0 if a.quick else 10.0)
     a.reduction = a.reduction or (0.1 if a.quick else 0.2)
-    n_iter = a.iters or (15 if a.quick else 40)
+    max_evals = a.evals or (15 if a.quick else 30)
     truth = {"sigma_y": a.sigma_y, "H": a.H}
     bounds = {"sigma_y": (10e6, 300e6), "H": (10e6, 3000e6)}
     start = {"sigma_y": a.start[0], "H": a.start[1]}
@@ -120,10 +122,10 @@ def main(argv=None):
 
     setup = upsetting(dx, a.speed, a.reduction)
     print(f"fit: dx={dx} m, {setup.state.x.shape[0]} particles, {setup.n_steps} steps")
-    problem, res = calibrate(setup, strokes, force, start, bounds, n_iter=n_iter, lr=a.lr)
+    problem, res = calibrate(setup, strokes, force, start, bounds, max_evals=max_evals)
     err = {k: res.values[k] / truth[k] - 1.0 for k in truth}
     print(
-        f"{res.n_iter} iterations ({'converged' if res.converged else 'iteration limit'}), {res.wall_time_s:.1f} s; "
+        f"{res.n_iter} evaluations ({'converged' if res.converged else 'evaluation limit'}), {res.wall_time_s:.1f} s; "
         f"loss {res.loss:.4g}"
     )
     for k in truth:
@@ -150,7 +152,8 @@ def main(argv=None):
         "start": start,
         "recovered": to_host(res.values),
         "relative_error": err,
-        "iterations": res.n_iter,
+        "evaluations": res.n_iter,
+        "method": "scipy L-BFGS-B, reverse-mode gradients",
         "converged": res.converged,
         "loss": res.loss,
         "wall_time_s": res.wall_time_s,
@@ -184,7 +187,7 @@ def _plot(path, strokes, force, curves, res, truth):
     for k, c in (("sigma_y", "C0"), ("H", "C1")):
         bx2.plot(it, [h["values"][k] / truth[k] for h in res.history], c, label=f"{k} / truth")
     bx2.axhline(1.0, color="grey", lw=0.5)
-    bx.set_xlabel("iteration")
+    bx.set_xlabel("evaluation")
     bx.set_ylabel("loss")
     bx2.set_ylabel("value / truth")
     bx2.legend(loc="upper right")

@@ -17,8 +17,12 @@ RESULTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 # the cavity's size no longer fills it (seen at dx = 0.02 m: smooth fill at most 0.96 for heights 0.38-0.42 m).
 # dx = 0.02 m is the coarsest spacing of which every cavity dimension is a multiple, so that a filled cavity
 # can reach fill 1; dx = 0.04 m is only used where fill does not matter (the force schedule's closure).
+# "coarse" keeps the real moduli (only the scene's mass scaling): scaled moduli soften the blank and the
+# contact springs, and the press closes at any force. Measured at dx = 0.04 m with the scene's 30 ms ramp,
+# 0.08 s: moduli/100 and moduli/10 close at 2e5 N and 3e5 N; real moduli leave 3e5 N 21 mm and 4e5 N 7 mm
+# short and close at 8e5 N (0.027 s), as the paper's press (3e5 N: no closure, 8e5 N: closes).
 IMPRESSION_SIZES = {
-    "coarse": {"dx": 0.04, "modulus_scale": 0.01, "n_frames": 10},
+    "coarse": {"dx": 0.04, "modulus_scale": 1.0, "n_frames": 10},
     "quick": {"dx": 0.02, "modulus_scale": 0.01, "n_frames": 10},
     "full": {"dx": 0.01, "modulus_scale": 0.01, "n_frames": 20},
 }

@@ -62,9 +62,15 @@ def press_work(outcome, config: Config, die: int) -> jnp.ndarray:
     return jnp.sum(applied(outcome, die) * ds)
 
 
-def closure_shortfall(outcome, config: Config, die: int, closed_travel: float, axis=None) -> jnp.ndarray:
-    """How far the die still is from its closed position at the end of the run, ``max(0, closed - travel)`` [m]."""
-    return jnp.maximum(closed_travel - travel(outcome, config, die, axis)[-1], 0.0)
+def closure_shortfall(
+    outcome, config: Config, die: int, closed_travel: float, axis=None, *, over_run: bool = False
+) -> jnp.ndarray:
+    """How far the die still is from its closed position at the end of the run, ``max(0, closed - travel)`` [m].
+
+    ``over_run=True``: the smallest such gap over the run instead, so that a die that reached closure and
+    sprang back (the full cavity's elastic reaction exceeding the press force) counts as closed."""
+    s = travel(outcome, config, die, axis)
+    return jnp.maximum(closed_travel - (jnp.max(s) if over_run else s[-1]), 0.0)
 
 
 def plastic_strain_spread(outcome) -> jnp.ndarray:

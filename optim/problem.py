@@ -222,6 +222,72 @@ def minimize(
     return OptimResult(best[2], best[1], best[0], history, len(history), converged, time.perf_counter() - t0)
 
 
+def lbfgsb(
+    problem: Problem,
+    start: dict,
+    *,
+    max_evals: int = 30,
+    ftol: float = 1e-7,
+    gtol: float = 1e-6,
+    print_fn: Callable | None = print,
+) -> OptimResult:
+    """Minimise the scalar ``problem`` from the physical values ``start`` with SciPy's L-BFGS-B in the box
+    ``[0, 1]`` of ``z``, each evaluation one reverse-mode gradient through the rollout (quasi-Newton steps
+    follow a narrow valley, where parameters trade against each other, that costs Adam many iterations).
+
+    ``history`` holds one entry per evaluation (``max_evals`` at most, line-search trials included);
+    ``converged`` is SciPy's ``ftol``/``gtol`` test. Raises ``ValueError`` for a bad starting point and
+    :class:`NonFiniteGradient` if the loss or a gradient entry is not finite.
+    """
+    from scipy.optimize import minimize as scipy_minimize
+
+    labels = problem.space.labels()
+    z0 = problem.z(start)
+    history = []
+    t0 = time.perf_counter()
+
+    def fun(z):
+        zj = jnp.asarray(z, z0.dtype)
+        loss, grad = problem.value_and_grad(zj)
+        loss, g = float(loss), np.asarray(grad, float)
+        values = to_host(problem.space.from_unit(zj))
+        if not np.isfinite(loss):
+            raise NonFiniteGradient(f"evaluation {len(history)}: the loss is {loss} at {values}")
+        bad = np.nonzero(~np.isfinite(g))[0]
+        if bad.size:
+            raise NonFiniteGradient(
+                f"evaluation {len(history)}: the gradient with respect to {labels[bad[0]]} is {g[bad[0]]} at "
+                f"{values}; stopped"
+            )
+        history.append(
+            {"iteration": len(history), "loss": loss, "values": values, "grad_norm": float(np.linalg.norm(g))}
+        )
+        history[-1]["z"] = np.asarray(z, float).tolist()
+        if print_fn is not None:
+            shown = ", ".join(f"{k}={_fmt(v)}" for k, v in values.items())
+            print_fn(f"eval {len(history) - 1:3d}  loss {loss:.6g}  |grad| {np.linalg.norm(g):.3g}  {shown}")
+        return loss, g
+
+    sol = scipy_minimize(
+        fun,
+        np.asarray(z0, float),
+        jac=True,
+        method="L-BFGS-B",
+        bounds=[(0.0, 1.0)] * int(z0.size),
+        options={"maxfun": max_evals, "ftol": ftol, "gtol": gtol},
+    )
+    best = min(history, key=lambda h: h["loss"])
+    return OptimResult(
+        best["values"],
+        np.asarray(best["z"]),
+        best["loss"],
+        history,
+        len(history),
+        bool(sol.success),
+        time.perf_counter() - t0,
+    )
+
+
 def _fmt(v) -> str:
     if isinstance(v, list):
         return "[" + ", ".join(f"{x:.4g}" for x in v) + "]"

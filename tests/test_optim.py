@@ -109,13 +109,12 @@ def test_calibration_fits_a_curve_from_another_resolution(upset, measured):
     model, and the misfit falls tenfold. What it does not show, and why: recovery of the values themselves.
     The two resolutions give different forces for the same material (the blank is only 4 and 5 particles
     wide, and the artificial viscosity's stress scales with h), so the truth is not the minimiser of the
-    misfit at the fit's resolution; on this machine the fit ended with H 68 % high (with a constant Adam step
-    instead, sigma_y 10.3 % high), the two parameters trading against each other along the misfit's valley.
-    A bound on the recovered values would have to be chosen to pass, so none is asserted; the values are
-    reported by ``python -m optim.calibrate``."""
+    misfit at the fit's resolution, and the two parameters trade against each other along the misfit's
+    valley. A bound on the recovered values would have to be chosen to pass, so none is asserted; recovery is
+    shown by ``python -m optim.calibrate`` on a finer, well-posed case (README)."""
     strokes, force = measured
     start = {"sigma_y": 36e6, "H": 240e6}
-    problem, res = calibrate(upset, strokes, force, start, MATERIAL_BOUNDS, n_iter=40, lr=0.1, print_fn=None)
+    problem, res = calibrate(upset, strokes, force, start, MATERIAL_BOUNDS, max_evals=20, print_fn=None)
     truth_misfit, _ = problem.value_and_grad(problem.z(TRUTH))
     assert res.loss <= float(truth_misfit)
     assert res.loss < 0.1 * res.history[0]["loss"]
@@ -141,7 +140,7 @@ def test_schedule_blank_and_friction_gradients_match_finite_differences(press):
     )
     die = press.info["upper_die"]
     closed = press.info["closure_travel"]
-    names = ["peak force", "press work", "closure shortfall", "fill fraction", "flash mass fraction"]
+    names = ["peak force", "press work", "closure shortfall", "least gap", "fill fraction", "flash mass fraction"]
     samples = outcomes.cavity_samples(press)
 
     def objective(out):
@@ -151,6 +150,7 @@ def test_schedule_blank_and_friction_gradients_match_finite_differences(press):
                 space.force_per * objectives.peak_force(out, die, width=1e5 / space.force_per) / 1e5,
                 objectives.press_work(out, press.config, die),
                 objectives.closure_shortfall(out, press.config, die, closed),
+                objectives.closure_shortfall(out, press.config, die, closed, over_run=True),
                 jnp.mean(outcomes.fill_occupancy(press, x, smooth=True, samples=samples)),
                 outcomes.flash_mass_fraction(press, x, out.state.mass, smooth=True),
             ]
