@@ -25,6 +25,9 @@ When ``track_energy`` is off nothing of this is traced.
 
 from __future__ import annotations
 
+import functools
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -128,14 +131,23 @@ def elastic_volumetric(params, state) -> float:
     return float(np.sum(_np(state.mass) * K / rho0 * ((np.log1p(x) - x) + x * x / (1.0 + x))))
 
 
+def _spring_energy(config, params, state):
+    mat = params.material
+    c_l = p_wave_speed(mat.K, mat.G, mat.rho0)[state.material_id]
+    return die_contact(config, params, state.x, state.v, state.mass, c_l, state.dies, split=True).spring_energy
+
+
+@functools.lru_cache(maxsize=None)
+def _jitted_spring_energy(config):
+    # One compiled program per configuration: op by op, each call would dispatch every primitive on its own.
+    return jax.jit(functools.partial(_spring_energy, config))
+
+
 def contact_spring(config, params, state) -> float:
     """Energy stored in the dies' penalty springs, ``sum m omega^2 delta^2 / 2``."""
     if not config.dies:
         return 0.0
-    mat = params.material
-    c_l = p_wave_speed(mat.K, mat.G, mat.rho0)[state.material_id]
-    contact = die_contact(config, params, state.x, state.v, state.mass, c_l, state.dies, split=True)
-    return float(np.sum(_np(contact.spring_energy)))
+    return float(np.sum(_np(_jitted_spring_energy(config)(params, state))))
 
 
 def gravity_potential(params, state) -> float:

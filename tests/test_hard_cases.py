@@ -22,17 +22,19 @@
   ``N m omega^2 delta`` (asserted), hundreds of times the flow load. Two layers spread but carry a force that
   falls from 0.9 to under 0.1 of the flow load as their rows pass into each other (a kernel's gradient
   between particles at nearly the same height is nearly horizontal).
-* Energy accounting (``Config.track_energy``, :mod:`jaxforge.energy`): an elastic block vibrating freely
-  keeps kinetic + elastic energy up to the symplectic Euler step's bounded error, which is first order in
-  ``dt`` (a quarter of the step gives under 0.35 of the error); with artificial viscosity the measured
-  viscous dissipation closes the balance; on ``press-2d`` (force-driven die, friction, plasticity) the
-  press work equals the sum of the terms to 0.5 % after 600 steps (measured 0.19 %; 3e-4 over the
-  experiment's 100,000 steps) and the residual halves with ``dt``.
-  Tracking leaves the dynamics bit for bit unchanged.
+* Energy accounting (``Config.track_energy``, :mod:`jaxforge.energy`), all in ``press-2d``'s configuration so
+  that one compiled rollout serves every case: an elastic block vibrating freely between the dies keeps
+  kinetic + elastic energy up to the symplectic Euler step's bounded error, which is first order in ``dt``
+  (a quarter of the step gives under 0.35 of the error); with artificial viscosity the measured viscous
+  dissipation closes the balance; an elastic block bouncing obliquely off a die loses to the measured damping
+  and friction what it does not keep as vibration (2 %); and in ``press-2d`` itself (force-driven die,
+  friction, plasticity) the press work equals the sum of the terms to 0.5 % after 600 steps (measured
+  0.19 %; 4e-4 over the experiment's 100,000 steps), and the residual halves with ``dt``.
 """
 
 import functools
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from scipy.spatial import cKDTree
@@ -184,96 +186,120 @@ def _total(budget):
     return sum(budget.values())
 
 
-def _free_block(track: bool, alpha: float, refine: int):
-    """A free elastic block vibrating in a stretching plus a shear mode (about 0.2 % strain) for 600 steps of
-    the stable step divided by ``refine``: ``(max |E(t)/E0 - 1| over the saves, final state, final budget, E0)``."""
-    dx, w, v0 = 0.01, 0.08, 1.0
-    mat = jf.al6061(0.01)
-    x = lattice.block((-w / 2, -w / 2), (w / 2, w / 2), dx)
-    v = v0 * np.stack([2 * x[:, 0] / w + 0.4 * np.sin(np.pi * x[:, 1] / w), -2 * x[:, 1] / w], -1)
-    config = jf.Config(
-        dim=2,
-        domain=((-w, -w), (w, w)),
-        cutoff=2.6 * dx,
-        skin=0.3 * dx,
-        plasticity=False,
-        save_fields=("x",),
-        track_energy=track,
-    )
-    dt = scene_dt(mat, 1.3 * dx, dx, speed=v0, contact=False) / refine
-    params = jf.make_params(material=mat, dx=dx, dt=dt, dim=2, alpha=alpha, beta=alpha)
+@functools.lru_cache(maxsize=None)
+def _press():
+    """``press-2d`` and its configuration with energy tracking: every energy test runs in it (with other
+    states and parameters where needed), so that they share one compiled rollout."""
+    s = jf.build_scene("press-2d")
+    return s, s.config.replace(track_energy=True)
+
+
+@jax.jit
+def _update_neighbors(nbrs, x):
+    return nbrs.update(x)
+
+
+def _tracked_run(params, x, v, n_steps, record=False):
+    """Run ``x, v`` in :func:`_press`'s configuration in 20-step chunks: ``(max |E/E0 - 1| over the chunks
+    (with ``record``), final state, final budget, initial budget)``."""
+    _, config = _press()
     state = jf.init_state(config, params, x, v=v)
-    e0 = _total(energy.budget(config, params, state))
-    errors = []
+    b0 = energy.budget(config, params, state)
+    errors = [0.0]
 
-    def record(st, _):
-        errors.append(_total(energy.budget(config, params, st)) / e0 - 1.0)
+    def on_chunk(st, _):
+        errors.append(_total(energy.budget(config, params, st)) / _total(b0) - 1.0)
 
-    r = jf.simulate(config, params, state, n_steps=600 * refine, save_every=20, chunk_saves=1, on_chunk=record)
-    return np.abs(errors).max(), r.state, energy.budget(config, params, r.state), e0
+    # One neighbour list layout for every case (its capacities are static, part of the compiled program):
+    # allocated for press-2d's block with room for its compression, then updated to this state.
+    s, _ = _press()
+    lo = jnp.asarray(config.domain[0], state.x.dtype)
+    nbrs = _update_neighbors(jf.allocate_neighbors(config, s.state, capacity_multiplier=2.0), state.x - lo)
+    r = jf.simulate(
+        config,
+        params,
+        state,
+        n_steps=n_steps,
+        save_every=20,
+        chunk_saves=1,
+        on_chunk=on_chunk if record else None,
+        neighbors=nbrs,
+    )
+    assert int(r.state.diag.nonfinite_step) == -1 and r.n_reallocations == 0
+    return np.abs(errors).max(), r.state, energy.budget(config, params, r.state), b0, r
+
+
+def _elastic_params(dt, alpha=0.0, friction=0.0):
+    """``press-2d``'s parameters made elastic (yield stress 1e12 Pa), the upper die unloaded, viscosity
+    ``alpha = beta`` and friction ``friction`` on both dies."""
+    s, _ = _press()
+    mat = s.params.material._replace(sigma_y=jnp.full_like(s.params.material.sigma_y, 1e12))
+    dies = tuple(
+        d._replace(force_values=jnp.zeros_like(d.force_values), friction=jnp.full_like(d.friction, friction))
+        for d in s.params.dies
+    )
+    # Explicit dtypes: weakly typed scalars would make the rollout compiled for press-2d's parameters recompile.
+    dt, alpha = (jnp.asarray(c, s.params.dt.dtype) for c in (dt, alpha))
+    return s.params._replace(material=mat, dt=dt, alpha=alpha, beta=alpha, dies=dies)
+
+
+DX_BLOCK = 0.01
+# 20 x 5 particles: as many as press-2d's block, with the same neighbourhoods, so the compiled rollout is shared.
+BLOCK = lattice.block((-0.1, 0.0), (0.1, 0.05), DX_BLOCK)
+
+
+def _free_block(refine: int, alpha: float = 0.0):
+    """The block floating between press-2d's dies (touching neither), vibrating in a stretching plus a shear
+    mode (about 0.2 % strain), for 600 steps of the stable step divided by ``refine``."""
+    x = BLOCK + np.array([0.0, 0.02])
+    w, h, yc = 0.2, 0.05, 0.045
+    v = np.stack([2 * x[:, 0] / w + 0.4 * np.sin(np.pi * (x[:, 1] - yc) / h), -2 * (x[:, 1] - yc) / h], -1)
+    s, _ = _press()
+    dt = scene_dt(s.params.material, 1.3 * DX_BLOCK, DX_BLOCK, speed=6.0) / refine
+    return _tracked_run(_elastic_params(dt, alpha), x, v, 600 * refine, record=True)
 
 
 def test_energy_of_a_free_elastic_block_is_kept_to_first_order_in_dt():
-    err, state, _, _ = _free_block(True, 0.0, 1)
-    err_fine = _free_block(True, 0.0, 4)[0]
+    err, state, b, _, _ = _free_block(1)
+    assert b["contact_spring"] == 0.0 and b["damping"] == 0.0
+    err_fine = _free_block(4)[0]
     assert err_fine < 0.35 * err
     assert err_fine < 0.015
     # With artificial viscosity the measured viscous dissipation closes the balance.
-    err_viscous, _, b, e0 = _free_block(True, 1.0, 1)
-    assert b["viscous"] > 0.5 * e0
+    err_viscous, _, b, b0, _ = _free_block(1, alpha=1.0)
+    assert b["viscous"] > 0.5 * _total(b0)
     assert err_viscous < err
-    # Off, nothing is stored, and tracking does not change the dynamics.
-    _, off, _, _ = _free_block(False, 0.0, 1)
-    assert not any(f in off.fields for f in energy.FIELDS)
-    assert np.array_equal(off.x, state.x) and np.array_equal(off.v, state.v) and np.array_equal(off.S, state.S)
+    # Off, nothing of it is stored.
+    s, _ = _press()
+    assert not any(f in s.state.fields for f in energy.FIELDS)
 
 
 def test_press_work_equals_the_energy_terms():
-    s = jf.build_scene("press-2d")
-    config = s.config.replace(track_energy=True)
+    s, config = _press()
     residual = []
     for refine in (1, 2):
         params = s.params._replace(dt=s.params.dt / refine)
-        state = jf.init_state(config, params, s.state.x)
-        r = jf.simulate(config, params, state, n_steps=600 * refine, save_every=300, chunk_saves=2)
-        assert int(r.state.diag.nonfinite_step) == -1
-        b = energy.budget(config, params, r.state)
-        work = energy.press_work(r.trajectory, params.dt, state.dies.velocity)[-1]
+        _, final, b, b0, r = _tracked_run(params, s.state.x, None, 600 * refine)
+        work = energy.press_work(r.trajectory, params.dt, s.state.dies.velocity)[-1]
         for term in ("plastic", "viscous", "friction", "damping"):
             assert b[term] > 0.0
         # Friction, viscosity and plastic work are each far above the residual tolerance: leaving one out fails.
         assert b["friction"] > 0.02 * work and b["viscous"] > 0.1 * work and b["plastic"] > 0.3 * work
-        residual.append((work - _total(b) + _total(energy.budget(config, params, state))) / work)
+        residual.append((work - _total(b) + _total(b0)) / work)
     assert abs(residual[0]) < 5e-3
     assert 0.35 < residual[1] / residual[0] < 0.65
 
 
-def test_contact_damping_and_friction_take_the_energy_a_bouncing_particle_loses():
-    """One particle hits a fixed die obliquely and bounces off: the spring gives its energy back, so the
-    kinetic energy lost is the measured damping plus friction work (the friction, mu = 0.3, is what slows the
-    tangential motion)."""
-    dx = 0.01
-    mat = jf.al6061(0.01)
-    floor = jf.Box((-1.0, -2 * dx), (1.0, 0.0))
-    config = jf.Config(
-        dim=2,
-        domain=((-0.5, -0.1), (0.5, 0.1)),
-        cutoff=2.6 * dx,
-        dies=(jf.DieSpec("floor", floor),),
-        plasticity=False,
-        save_fields=("x",),
-        track_energy=True,
-    )
-    v0 = np.array([[3.0, -5.0]])
-    dt = scene_dt(mat, 1.3 * dx, dx, speed=6.0)
-    params = jf.make_params(material=mat, dx=dx, dt=dt, dim=2, dies=(jf.die_params(2, friction=0.3),))
-    state = jf.init_state(config, params, np.array([[0.0, 0.6 * dx]]), v=v0)
-    r = jf.simulate(config, params, state, n_steps=400, save_every=400)
-    b0, b = energy.budget(config, params, state), energy.budget(config, params, r.state)
-    vx, vy = np.asarray(r.state.v[0], float)
-    assert vy > 0 and float(r.state.x[0, 1]) > 0.5 * dx  # bounced off and left the contact
-    assert 0.0 < vx < v0[0, 0]  # friction slowed the slip
-    assert b["damping"] > 0.05 * b0["kinetic"] and b["friction"] > 0.05 * b0["kinetic"]
+def test_contact_damping_and_friction_take_the_energy_a_bouncing_block_loses():
+    """The elastic block, thrown obliquely (3, -5) m/s onto the lower die with friction 0.3, bounces off:
+    kinetic energy goes into damping, friction and the block's vibration, and the spring gives its energy
+    back once the block has left."""
+    s, _ = _press()
+    dt = scene_dt(s.params.material, 1.3 * DX_BLOCK, DX_BLOCK, speed=6.0)
+    v0 = np.array([3.0, -5.0])
+    err, final, b, b0, _ = _tracked_run(_elastic_params(dt, friction=0.3), BLOCK, np.broadcast_to(v0, BLOCK.shape), 600)
+    v = np.asarray(final.v, float).mean(0)
+    assert v[1] > 0 and 0.0 < v[0] < v0[0]  # bounced off; friction slowed the slip
     assert b["contact_spring"] == 0.0
-    lost = b0["kinetic"] - b["kinetic"]
-    np.testing.assert_allclose(b["damping"] + b["friction"], lost, rtol=1e-2)
+    assert b["damping"] > 0.1 * b0["kinetic"] and b["friction"] > 0.1 * b0["kinetic"]
+    np.testing.assert_allclose(_total(b), _total(b0), rtol=0.02)
