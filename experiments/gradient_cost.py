@@ -164,6 +164,7 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per program (median)")
     parser.add_argument("--max-gib", type=float, default=4.0, help="do not run programs needing more memory")
     parser.add_argument("--scene", default="press-2d", choices=["press-2d", "impression-die-2d"])
+    parser.add_argument("--tag", default="", help="suffix of the result files' name")
     parser.add_argument("--dx", type=float, default=None, help="particle spacing [m] (impression-die-2d: 0.04)")
     parser.add_argument(
         "--force", type=float, default=None, help="applied force (press-2d: 8e4 N/m; impression-die-2d: 4e5 N)"
@@ -191,6 +192,7 @@ def main(argv=None):
     )
     RESULTS.mkdir(parents=True, exist_ok=True)
     stem = "gradient_cost" + ("" if args.scene == "press-2d" else "_" + args.scene) + ("_quick" if args.quick else "")
+    stem += f"_{args.tag}" if args.tag else ""
     meta = {
         "scene": args.scene,
         "dx": float(p.dx),
