@@ -14,8 +14,8 @@ Each force's work uses the step's mid velocity ``(v_n + v_{n+1}) / 2``: with the
 kinetic energy then changes by exactly the sum of the forces' work, so the only inexact conversions left are
 stress work into elastic energy (the SPH velocity gradient weighs neighbours by ``m_b / rho_b``, the momentum
 equation by ``m_b / rho_a``; with ``gradient_correction`` the two differ more), the spring work into the
-penalty energy and gravity's work into its potential; each is first order in ``dt`` over a step and bounded
-over a run. :func:`budget` adds the stored energies (kinetic, deviatoric ``V S:S / 4G`` with plane strain's
+penalty energy and gravity's work into its potential; their errors are first order in ``dt`` and stay
+bounded over a run (``tests/test_hard_cases.py``). :func:`budget` adds the stored energies (kinetic, deviatoric ``V S:S / 4G`` with plane strain's
 ``S_zz``, volumetric from the EOS, contact springs, gravity) and :func:`press_work` integrates the dies' work
 ``int F . v_die dt`` from a trajectory. Work done by a clamp is zero (clamped particles do not move).
 Energies are in J (2D: J per metre of depth) with the simulated masses.
@@ -67,8 +67,8 @@ def accumulate(config, params, state, new, p, mat) -> dict:
     """``new.fields`` with the energy dissipated over the step from ``state`` to ``new`` added.
 
     ``p`` and ``mat`` are the step's pair data and material columns at ``state``. The artificial terms and the
-    contact forces are evaluated again here as the step evaluates them (under ``jit`` XLA shares the common
-    work); this is only traced when ``config.track_energy`` is on.
+    contact forces are evaluated again here from them, as the step evaluates them: a further pass over the
+    pairs, traced only when ``config.track_energy`` is on.
     """
     missing = [f for f in tracked_fields(config) if f not in state.fields]
     if missing:
