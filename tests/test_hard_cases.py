@@ -20,8 +20,8 @@
   a one-particle layer has no velocity gradient through its thickness, so it neither thins nor spreads;
   the closing dies press into the contact springs instead, and the die force is then exactly the springs'
   ``N m omega^2 delta`` (asserted), hundreds of times the flow load. Two layers spread but carry a force that
-  falls from 0.9 to under 0.1 of the flow load as their rows pass into each other (a kernel's gradient
-  between particles at nearly the same height is nearly horizontal).
+  falls from 0.9 to under 0.1 of the flow load as their rows pass into each other (probably because the
+  kernel gradient between particles at nearly the same height is nearly horizontal; not checked further).
 * Energy accounting (``Config.track_energy``, :mod:`jaxforge.energy`), all in ``press-2d``'s configuration so
   that one compiled rollout serves every case: an elastic block vibrating freely between the dies keeps
   kinetic + elastic energy up to the symplectic Euler step's bounded error, which is first order in ``dt``
