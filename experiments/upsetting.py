@@ -4,10 +4,12 @@ Plane-strain block (``upsetting-2d``) and cylinder (``upsetting-3d``), frictionl
 at several particle spacings. Prints, for each run, the largest force error relative to the reference
 (rigid-plastic plane strain; exact elastic-plastic axisymmetric; slab method with friction) over the
 height-reduction windows 5-20 % and 5-40 %, and the upper/lower die force imbalance (the workpiece's
-inertia); saves the curves as PNG and the table as JSON in ``experiments/results/``.
+inertia); saves the curves as PNG and the table as JSON in ``experiments/results/``. The die is ramped to
+10 m/s by default, with die ghosts and density diffusion (:mod:`jaxforge.boundary`).
 
-    python experiments/upsetting.py            # full: 2D at dx = 0.04, 0.02, 0.01 m; 3D at 0.03, 0.02 m;
-                                               # and alpha = 1 at 20 and 10 m/s (2D, dx = 0.02 m)
+    python experiments/upsetting.py            # full: 2D at dx = 0.04, 0.02, 0.01 m; 3D (0.2 m x 0.12 m) at
+                                               # 0.03, 0.02 m; twice the speed or alpha (2D, dx = 0.02 m);
+                                               # and without die ghosts and density diffusion
     python experiments/upsetting.py --quick    # smoke test: one coarse 2D run to 10 %
 """
 
@@ -39,7 +41,8 @@ def reference(dim, info, stroke, friction):
     return axisymmetric_force(mat, info["width_lattice"], info["height"], stroke)
 
 
-def run_case(dim, dx, friction, reduction, speed, alpha, h_factor):
+def run_case(dim, dx, friction, reduction, speed, alpha, h_factor, ghosts=True):
+    size = {} if dim == 2 else {"width": 0.2, "height": 0.12}
     s = jf.build_scene(
         f"upsetting-{dim}d",
         dx=dx,
@@ -48,6 +51,9 @@ def run_case(dim, dx, friction, reduction, speed, alpha, h_factor):
         speed=speed,
         alpha=alpha,
         h_factor=h_factor,
+        die_ghosts=ghosts,
+        density_diffusion=ghosts,
+        **size,
     )
     r = jf.simulate(s.config, s.params, s.state, n_steps=s.n_steps, save_every=s.save_every)
     tr = r.trajectory
@@ -65,6 +71,7 @@ def run_case(dim, dx, friction, reduction, speed, alpha, h_factor):
         "speed": speed,
         "alpha": alpha,
         "h_factor": h_factor,
+        "ghosts_and_diffusion": ghosts,
         "wall_s": round(r.wall_time_s, 1),
         "max_penetration_dx": float(r.state.diag.max_penetration) / dx,
     }
@@ -86,27 +93,29 @@ def run_case(dim, dx, friction, reduction, speed, alpha, h_factor):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one coarse 2D run (smoke test)")
-    ap.add_argument("--speed", type=float, default=20.0, help="upper die speed [m/s]")
+    ap.add_argument("--speed", type=float, default=10.0, help="upper die speed [m/s]")
     ap.add_argument("--alpha", type=float, default=0.5, help="artificial viscosity coefficient")
     ap.add_argument("--friction", type=float, default=0.2, help="Coulomb coefficient of the friction runs")
     a = ap.parse_args(argv)
 
     if a.quick:
-        cases = [(2, 0.04, 0.0, 0.1, a.speed, a.alpha)]
+        cases = [(2, 0.04, 0.0, 0.1, a.speed, a.alpha, True)]
     else:
-        cases = [(2, dx, mu, 0.41, a.speed, a.alpha) for dx in (0.04, 0.02, 0.01) for mu in (0.0, a.friction)]
-        cases += [(3, dx, mu, 0.41, a.speed, a.alpha) for dx in (0.03, 0.02) for mu in (0.0, a.friction)]
-        # The artificial viscosity's share of the force: alpha = 1 at the default speed and at half of it.
-        cases += [(2, 0.02, 0.0, 0.41, a.speed, 1.0), (2, 0.02, 0.0, 0.41, 0.5 * a.speed, 1.0)]
+        cases = [(2, dx, mu, 0.41, a.speed, a.alpha, True) for dx in (0.04, 0.02, 0.01) for mu in (0.0, a.friction)]
+        cases += [(3, dx, mu, 0.41, a.speed, a.alpha, True) for dx in (0.03, 0.02) for mu in (0.0, a.friction)]
+        # The artificial viscosity's share of the force: twice the speed, and twice alpha.
+        cases += [(2, 0.02, 0.0, 0.41, 2 * a.speed, a.alpha, True), (2, 0.02, 0.0, 0.41, a.speed, 2 * a.alpha, True)]
+        # Without die ghosts and density diffusion: the rows at the dies pair up beyond ~22 % reduction.
+        cases += [(2, 0.02, 0.0, 0.41, a.speed, a.alpha, False), (3, 0.02, 0.0, 0.41, a.speed, a.alpha, False)]
     rows, curves = [], []
     t0 = time.perf_counter()
-    for dim, dx, mu, reduction, speed, alpha in cases:
+    for dim, dx, mu, reduction, speed, alpha, ghosts in cases:
         h_factor = 1.5 if dim == 2 else 1.3
-        row, curve = run_case(dim, dx, mu, reduction, speed, alpha, h_factor)
+        row, curve = run_case(dim, dx, mu, reduction, speed, alpha, h_factor, ghosts)
         rows.append(row)
         curves.append(curve)
         print(
-            f"{dim}D dx={dx:<5} mu={mu:<4} v={speed:<5} alpha={alpha:<4} N={row['particles']:<5} "
+            f"{dim}D dx={dx:<5} mu={mu:<4} v={speed:<5} alpha={alpha:<4} ghosts={ghosts!s:<5} N={row['particles']:<5} "
             f"steps={row['steps']:<5} max|err| 5-20%: {row.get('max_err_5_20', float('nan')):6.3f} "
             f"(mean {row.get('mean_err_5_20', float('nan')):+6.3f})  "
             f"5-40%: {row.get('max_err_5_40', float('nan')):6.3f}  "
@@ -123,6 +132,8 @@ def main(argv=None):
     for row, curve in zip(rows, curves):
         ax = axes[row["dim"] - 2]
         label = f"dx={row['dx']} mu={row['friction']} v={row['speed']} alpha={row['alpha']}"
+        if not row["ghosts_and_diffusion"]:
+            label += " no ghosts"
         (line,) = ax.plot(curve["reduction"], np.asarray(curve["force"]) / 1e6, label=label)
         ax.plot(curve["reduction"], np.asarray(curve["reference"]) / 1e6, "--", color=line.get_color(), lw=0.8)
     for ax, title, unit in zip(axes, ("plane strain", "cylinder"), ("MN/m", "MN")):

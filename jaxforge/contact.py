@@ -34,9 +34,13 @@ class ContactResult(NamedTuple):
     spring_energy: jnp.ndarray | None = None
 
 
-def die_contact(config, params, x, v, mass, c_l, dies, split: bool = False) -> ContactResult:
+def die_contact(config, params, x, v, mass, c_l, dies, split: bool = False, image_force=None) -> ContactResult:
     """Contact of every particle with every die of ``config`` at die kinematics ``dies``; ``split=True`` also
-    returns the damping and friction forces and the spring energy (see :class:`ContactResult`)."""
+    returns the damping and friction forces and the spring energy (see :class:`ContactResult`).
+
+    ``image_force`` ``(n_dies, N, dim)`` [N]: the force of each die's ghost images on each particle
+    (:func:`jaxforge.boundary.momentum`), already in the particles' acceleration. It is added to the dies'
+    reactions, and its pushing normal part to the normal force that limits Coulomb friction."""
     acc = jnp.zeros_like(x)
     reactions, damping, friction = [], [], []
     spring_energy = jnp.zeros_like(mass)
@@ -52,13 +56,14 @@ def die_contact(config, params, x, v, mass, c_l, dies, split: bool = False) -> C
         vn = jnp.sum(vrel * n, -1)
         f_spring = mass * omega**2 * delta - 2.0 * params.contact_damping * mass * omega * vn
         fn = jnp.where(delta > 0.0, jnp.maximum(f_spring, 0.0), 0.0)
+        fn_friction = fn if image_force is None else fn + jnp.maximum(jnp.sum(image_force[k] * n, -1), 0.0)
         vt = vrel - vn[:, None] * n
         vt_mag = safe_norm(vt)
-        ft_mag = jnp.minimum(params.dies[k].friction * fn, mass * vt_mag / params.dt)
+        ft_mag = jnp.minimum(params.dies[k].friction * fn_friction, mass * vt_mag / params.dt)
         f_t = safe_div(ft_mag, vt_mag)[:, None] * vt
         f = fn[:, None] * n - f_t
         acc = acc + f / mass[:, None]
-        reactions.append(-jnp.sum(f, 0))
+        reactions.append(-jnp.sum(f if image_force is None else f + image_force[k], 0))
         depth = jnp.maximum(depth, jnp.max(-phi))
         if split:
             # The spring part is m omega^2 delta wherever delta > 0, the damping part the rest of the normal force

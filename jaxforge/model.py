@@ -68,6 +68,10 @@ class Config:
         gradient_correction: multiply the velocity gradient by the inverse of the kernel's moment matrix
             (:func:`jaxforge.physics.gradient_correction`), so that it is exact for linear velocity fields
             at free surfaces too; without it a rigidly spinning body gets a spurious strain rate there.
+        die_ghosts: complete the kernel of particles near a die with their mirror images across it
+            (:mod:`jaxforge.boundary`); not combined with ``gradient_correction``.
+        density_diffusion: Molteni-Colagrossi density diffusion of strength ``Params.delta``
+            (:func:`jaxforge.boundary.density_diffusion`), against the continuity equation's checkerboard mode.
         track_energy: accumulate each particle's plastic work and the work done against artificial viscosity
             and stress, contact damping and friction in ``state.fields`` (:mod:`jaxforge.energy`); off, none of
             it is computed or stored.
@@ -85,6 +89,8 @@ class Config:
     save_fields: tuple[str, ...] = ("x", "eps_p", "von_mises", "pressure")
     gradient_correction: bool = False
     track_energy: bool = False
+    die_ghosts: bool = False
+    density_diffusion: bool = False
 
     def __post_init__(self):
         if self.dim not in (2, 3):
@@ -104,6 +110,12 @@ class Config:
         names = [d.name for d in self.dies]
         if len(set(names)) != len(names):
             raise ValueError(f"die names must be unique, got {names}")
+        if self.die_ghosts and self.gradient_correction:
+            raise ValueError("die_ghosts and gradient_correction cannot be combined")
+        if self.die_ghosts and not self.dies:
+            raise ValueError("die_ghosts needs at least one die")
+        if self.die_ghosts and self.track_energy:
+            raise ValueError("track_energy does not account for the work of die ghosts; switch one off")
         bad = [f for f in self.save_fields if f not in SAVEABLE_FIELDS]
         if bad:
             raise ValueError(f"unknown save_fields {bad}; known fields: {list(SAVEABLE_FIELDS)}")
@@ -184,6 +196,7 @@ class Params(NamedTuple):
         contact_stiffness: die penalty stiffness as a multiple of ``m (c_L / dx)^2``.
         contact_damping: die contact damping ratio.
         dies: one :class:`DieParams` per die in ``Config.dies``.
+        delta: density-diffusion coefficient (``Config.density_diffusion``).
     """
 
     material: Material
@@ -198,6 +211,7 @@ class Params(NamedTuple):
     contact_stiffness: jnp.ndarray
     contact_damping: jnp.ndarray
     dies: tuple[DieParams, ...]
+    delta: jnp.ndarray
 
 
 def make_params(
@@ -215,6 +229,7 @@ def make_params(
     contact_stiffness: float = 1.0,
     contact_damping: float = 0.5,
     dies: tuple[DieParams, ...] = (),
+    delta: float = 0.1,
 ) -> Params:
     """Params with the usual defaults: ``h = h_factor * dx``, no gravity, alpha = beta = 1."""
     mat = Material(*(jnp.atleast_1d(jnp.asarray(c, dtype=float)) for c in material))
@@ -231,6 +246,7 @@ def make_params(
         contact_stiffness=jnp.asarray(contact_stiffness, dtype=float),
         contact_damping=jnp.asarray(contact_damping, dtype=float),
         dies=tuple(dies),
+        delta=jnp.asarray(delta, dtype=float),
     )
 
 

@@ -21,7 +21,7 @@ import numpy as np
 from jax import lax
 from jax_md import partition, space
 
-from jaxforge import energy, physics
+from jaxforge import boundary, energy, physics
 from jaxforge.contact import applied_force, die_contact
 from jaxforge.errors import SimulationError, require_finite, require_positive
 from jaxforge.kernels import get_kernel
@@ -197,6 +197,15 @@ def make_step(config: Config, *, update_neighbors: bool = True) -> Callable:
             state.mass / state.rho,
             correction=config.gradient_correction,
         )
+        if config.die_ghosts:
+            L_img, drho_img = boundary.rates(
+                _die_ghosts(config, params, state, nbrs.idx), v, state.mass, state.rho, state.dies
+            )
+            L, drho = L + L_img, drho + drho_img
+        if config.density_diffusion:
+            drho = drho + boundary.density_diffusion(
+                p, state.mass, state.rho, sound_speed(mat.K, mat.rho0), params.h, params.delta
+            )
         rho = state.rho + dt * drho
         S = state.S + dt * physics.jaumann_rate(state.S, L, mat.G)
         eps_p = state.eps_p
@@ -215,8 +224,31 @@ def _total_acceleration(config: Config, params: Params, state: State, idx):
     """Internal, contact and gravity acceleration, with the pair data, material columns and contact result."""
     acc, p, mat = internal_acceleration(config, params, state, idx)
     c_l = p_wave_speed(mat.K, mat.G, mat.rho0)
-    contact = die_contact(config, params, state.x, state.v, state.mass, c_l, state.dies)
+    image_force = None
+    if config.die_ghosts:
+        P = pressure(state.rho, mat.K, mat.rho0)
+        acc_img, image_force = boundary.momentum(
+            _die_ghosts(config, params, state, idx),
+            state.mass,
+            state.rho,
+            physics.stress(state.S, P),
+            state.S,
+            P,
+            state.v,
+            sound_speed(mat.K, mat.rho0),
+            params.h,
+            params.alpha,
+            params.beta,
+            state.dies,
+            config.artificial_viscosity,
+        )
+        acc = acc + acc_img
+    contact = die_contact(config, params, state.x, state.v, state.mass, c_l, state.dies, image_force=image_force)
     return acc + contact.acc + params.gravity, p, mat, contact
+
+
+def _die_ghosts(config: Config, params: Params, state: State, idx):
+    return boundary.ghosts(config, get_kernel(config.kernel), state.x, idx, params.h, state.dies)
 
 
 def accelerations(config: Config, params: Params, state: State, nbrs):

@@ -1,27 +1,28 @@
 """Upsetting between flat dies against the analytic force-stroke curves of GUIDE.md section 3.
 
 Set-up (scenes ``upsetting-2d`` / ``upsetting-3d``): Al 6061 at its real moduli, the upper die ramped up to
-20 m/s over ten wave transits (``v / c_L = 0.003``) and the lower die fixed. The force is the upper die's
-instantaneous contact reaction; the run is quasi-static when it equals the lower die's (their difference is
-the workpiece's inertia: asserted below 1 % on average and 3 % at any step of the window).
+10 m/s over ten wave transits (``v / c_L = 0.0016``) and the lower die fixed, to 41 % height reduction.
+The force is the upper die's instantaneous reaction (contact and ghost images); the run is quasi-static when
+it equals the lower die's (their difference, averaged over two wave transits, is the workpiece's inertia:
+asserted below 1 % on average and 3 % everywhere in the window).
 
 Measured choices and the physics behind each:
 
-* ``alpha = 0.5``: the artificial viscosity adds a viscous stress of order ``rho alpha c0 h v / H``
-  (5-10 % of the flow stress at 20 m/s with ``alpha = 1``; halving the die speed or ``alpha`` removes it, see
-  ``experiments/upsetting.py``). ``h = 1.5 dx`` in 2D.
+* Die ghosts and density diffusion (the scenes' default, :mod:`jaxforge.boundary`). Without them the rows
+  next to the dies alternate between tension and compression (the kernel is cut off at the die, and the
+  continuity equation's checkerboard mode carries pressure noise of the order of the yield stress); beyond
+  about 22 % reduction the tensile rows pair into columns and the force drops 5-15 %.
+* ``alpha = 0.5`` at 10 m/s: the artificial viscosity adds a viscous stress of order ``rho alpha c0 h v / H``,
+  about 1 % of the flow stress here (measured +7 % at 20 m/s with the images, whose pairs add viscosity at
+  the dies; see ``experiments/upsetting.py``). ``h = 1.5 dx`` in 2D.
 * Reference: plane strain uses GUIDE.md's rigid-plastic curve; the homogeneous elastic-plastic solution of
   the same model (``plane_strain_force(elastic=True)``) differs from it by 0.05 % once yielded at these moduli.
-  The 3D reference uses the cross-section the particles actually occupy (13 % above nominal at 6 across).
-* Window: from 5 % reduction to 20 %. The ramp ends at 1.6 %; the ringing it and the onset of yield excite
-  decays over the next few per cent (measured at 10 x 10 particles: +3.4 % at 4 %, +2.5 % at 5 %; inside
-  the window the error is a smooth -2 % ... +2.5 % wave from the lattice's anisotropic deformation). The
-  3D cylinder at 6 particles across is 3-4 % low between 4 % and 8 % reduction and within 0.5 % from
-  10 % to 20 % (measured); its window starts at 10 %.
-  Beyond about 22 % height reduction the square lattice, by then stretched 1.28x laterally and compressed
-  0.78x axially, rearranges into paired columns (an SPH instability of the direction whose principal stress
-  is zero, sigma_xx = 0); the force drops by 5-15 % while it happens, at every resolution and both kernels
-  tried, so the 40 % asked for is not reached with this discretisation. Artificial stress does not cure it.
+  The 3D reference uses the cross-section the particles actually occupy.
+* Window: from 5 % reduction (the ramp ends at 0.8 % and the ringing of the onset of yield decays over the
+  next few per cent) to 40 % (the die stops at 41 % and the force collapses). The 3D cylinder is 10
+  particles across and 6 high: at 6 across its force is 5-7 % low below 10 % reduction, because the
+  particles at its side carry less than their share of the load (their kernel is cut off) and at 6 across
+  most particles are at the side.
 * Friction ``mu = 0.2``: within 10 % of the slab-method curve, which itself is an approximation (+-5-10 %).
 * No particle centre enters a die by more than 0.1 dx (the penalty spring acts from dx/2; its compliance is
   ``sigma dx / (rho c_L^2)``, below 1e-3 dx here).
@@ -35,14 +36,16 @@ import pytest
 import jaxforge as jf
 from jaxforge.scenes.upsetting import axisymmetric_force, plane_strain_force, slab_force
 
-WINDOWS = {2: (0.05, 0.20), 3: (0.10, 0.20)}
+WINDOW = (0.05, 0.40)
 
 
 @functools.lru_cache(maxsize=None)
 def _run(dim, friction):
-    kw = dict(dx=0.02, speed=20.0, alpha=0.5, reduction=0.21, friction=friction)
+    kw = dict(dx=0.02, speed=10.0, alpha=0.5, reduction=0.41, friction=friction)
     if dim == 2:
         kw["h_factor"] = 1.5
+    else:
+        kw.update(width=0.2, height=0.12)
     s = jf.build_scene(f"upsetting-{dim}d", **kw)
     r = jf.simulate(s.config, s.params, s.state, n_steps=s.n_steps, save_every=s.save_every)
     tr = r.trajectory
@@ -53,15 +56,17 @@ def _run(dim, friction):
 
 def _window(s, stroke):
     red = stroke / s.info["height"]
-    lo, hi = WINDOWS[s.config.dim]
+    lo, hi = WINDOW
     return (red >= lo) & (red <= hi)
 
 
 def _check_common(s, r, stroke, f_up, f_low, ref):
     sel = _window(s, stroke)
     assert sel.sum() > 100
-    # Quasi-static: both dies carry the same load.
-    imbalance = np.abs(f_up[sel] - f_low[sel]) / ref[sel]
+    # Quasi-static: both dies carry the same load, over any two wave transits (50 steps); single steps
+    # differ by a few per cent when a particle at a die's edge switches between sticking and sliding.
+    smooth = np.convolve(f_up - f_low, np.ones(50) / 50, mode="same")
+    imbalance = np.abs(smooth[sel]) / ref[sel]
     assert imbalance.mean() < 0.01 and imbalance.max() < 0.03
     dx = float(s.params.dx)
     assert float(r.state.diag.max_penetration) < 0.1 * dx

@@ -31,9 +31,15 @@ def upsetting_setup(
     save_every: int = 50,
     h_factor: float = 1.3,
     alpha: float = 1.0,
+    die_ghosts: bool = True,
+    density_diffusion: bool = True,
 ) -> Setup:
     """Block ``width x height`` (2D) or cylinder of diameter ``width`` and ``height`` (3D) between flat dies;
     the upper die moves down at ``speed`` until the height is reduced by the fraction ``reduction``.
+
+    ``die_ghosts`` and ``density_diffusion`` (:mod:`jaxforge.boundary`) keep the stress field smooth next to
+    the dies: without them the rows next to a die alternate between tension and compression, the tensile
+    ones pair into columns beyond about 22 % reduction and the force drops 5-15 %.
 
     ``alpha`` is the artificial-viscosity coefficient. Its viscous stress, of order ``rho alpha c0 h v / H``,
     raises the force above the quasi-static one by several per cent at 20 m/s with ``alpha = 1``.
@@ -64,6 +70,8 @@ def upsetting_setup(
         skin=0.3 * dx,
         dies=(DieSpec("lower", lower), DieSpec("upper", upper, motion="velocity")),
         kernel=kernel,
+        die_ghosts=die_ghosts,
+        density_diffusion=density_diffusion,
     )
     c_l = float(p_wave_speed(material.K, material.G, material.rho0))
     dt = scene_dt(material, h, dx, speed=speed)
@@ -176,6 +184,8 @@ def slab_force(material: Material, dim: int, width: float, height: float, stroke
     kernel=Parameter("wendland_c2", "", "smoothing kernel"),
     h_factor=Parameter(1.3, "1", "smoothing length in particle spacings", 1.0, 3.0),
     alpha=Parameter(1.0, "1", "artificial viscosity coefficient", 0.0, 5.0),
+    die_ghosts=Parameter(True, "", "mirror images of the particles across the dies (full kernel at the dies)"),
+    density_diffusion=Parameter(True, "", "density diffusion against the pressure checkerboard"),
 )
 def _upsetting_2d(**kw) -> Setup:
     return upsetting_setup(dim=2, material=al6061(), **kw)
@@ -193,6 +203,8 @@ def _upsetting_2d(**kw) -> Setup:
     kernel=Parameter("wendland_c2", "", "smoothing kernel"),
     h_factor=Parameter(1.3, "1", "smoothing length in particle spacings", 1.0, 3.0),
     alpha=Parameter(1.0, "1", "artificial viscosity coefficient", 0.0, 5.0),
+    die_ghosts=Parameter(True, "", "mirror images of the particles across the dies (full kernel at the dies)"),
+    density_diffusion=Parameter(True, "", "density diffusion against the pressure checkerboard"),
 )
 def _upsetting_3d(**kw) -> Setup:
     return upsetting_setup(dim=3, material=al6061(), **kw)

@@ -71,6 +71,7 @@ def zero_crossings(t, y) -> np.ndarray:
     artificial_stress=Parameter(True, "", "Monaghan/Gray artificial stress"),
     alpha=Parameter(0.1, "1", "artificial viscosity alpha (beta = 0); 0 switches it off", 0.0, 5.0),
     kernel=Parameter("wendland_c2", "", "smoothing kernel"),
+    gradient_correction=Parameter(True, "", "corrected velocity gradient (exact bending strain at the surfaces)"),
     saves_per_period=Parameter(100, "1", "saved frames per thin-plate period", 4, 10000),
 )
 def _oscillating_plate(
@@ -87,6 +88,7 @@ def _oscillating_plate(
     artificial_stress,
     alpha,
     kernel,
+    gradient_correction,
     saves_per_period,
 ) -> Setup:
     material = _elastic(E, nu, rho0)
@@ -112,6 +114,7 @@ def _oscillating_plate(
         artificial_stress=artificial_stress,
         plasticity=False,
         save_fields=("x", "v", "von_mises", "pressure"),
+        gradient_correction=gradient_correction,
     )
     dt = scene_dt(material, h, dx, speed=v_tip, contact=False)
     params = make_params(material=material, dx=dx, dt=dt, dim=2, alpha=alpha, beta=0.0)
