@@ -119,7 +119,7 @@ def _with_hardening(params, hardening):
 
 
 def test_near_perfect_plasticity_plateaus_at_the_rigid_plastic_force():
-    s = jf.build_scene("upsetting-2d", dx=0.02, speed=20.0, alpha=0.5, reduction=0.21, h_factor=1.5)
+    s = jf.build_scene("upsetting-2d", dx=0.02, speed=10.0, alpha=0.5, reduction=0.21, h_factor=1.5)
     sigma_y = float(s.params.material.sigma_y[0])
     forces = []
     for hardening in (0.0, 1e-4 * sigma_y):
