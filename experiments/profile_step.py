@@ -5,17 +5,23 @@ compression, float32, about ``--n`` particles. Parts, in the order the step runs
 
 * neighbour update: jax-md's check of the displacement since the last build (no rebuild);
 * neighbour rebuild: the cell-list rebuild the check triggers once a particle has moved half the skin;
-* pair geometry: distances, kernel values and gradients on every neighbour slot (``physics.pairs``);
-* internal acceleration: pair geometry + stress + artificial viscosity + momentum sum (first pass over pairs);
+* internal acceleration: stress + pair geometry, artificial viscosity and momentum, summed slot by slot
+  (first pass over pairs, ``physics.momentum_sum``);
 * die contact: the SDF and its gradient for every particle and die, penalty and friction;
-* rates: velocity gradient and continuity from the new velocities (second pass over pairs, geometry given);
+* rates: pair geometry again, velocity gradient and continuity from the new velocities, summed slot by slot
+  (second pass over pairs, ``physics.rate_sums``);
 * constitutive: Jaumann stress rate and radial return;
 * diagnostics: the non-finite and escaped-particle checks;
+* single step: one step jitted on its own (its output copies included);
 * full step: a jitted rollout of ``--steps`` steps, per step.
+
+With ``--gradient`` each pass over pairs, the contact and the constitutive update are also timed in
+reverse mode (``jax.vjp`` with unit cotangents: forward and backward together).
 
 Each part is timed by the median of ``--repeats`` calls, wall and process CPU time; the parts are compiled
 apart, so their sum differs from the full step (XLA fuses across them there). Writes
-``experiments/results/profile_step.json``.
+``experiments/results/profile_step_{2,3}d.json``. The scene is built with its defaults; ``--set``
+overrides a scene parameter as in ``throughput.py``.
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from throughput import RESULTS, machine, setup, timed  # noqa: E402
+from throughput import RESULTS, SCENE_SETS, machine, setup, switches, timed  # noqa: E402
 
 from jaxforge import physics, solver  # noqa: E402
 from jaxforge.contact import die_contact  # noqa: E402
@@ -40,7 +46,17 @@ from jaxforge.kernels import get_kernel  # noqa: E402
 from jaxforge.materials import p_wave_speed  # noqa: E402
 
 
-def parts(dim: int, n: int, steps: int, repeats: int) -> dict:
+def _vjp(f):
+    """``f``'s forward and backward pass together, with unit cotangents."""
+
+    def run(*args):
+        out, pullback = jax.vjp(f, *args)
+        return pullback(jax.tree_util.tree_map(jnp.ones_like, out))
+
+    return run
+
+
+def parts(dim: int, n: int, steps: int, repeats: int, gradient: bool = False) -> dict:
     s, state = setup(dim, n)
     config, params = s.config, s.params
     key = jax.random.PRNGKey(0)
@@ -51,9 +67,19 @@ def parts(dim: int, n: int, steps: int, repeats: int) -> dict:
     idx = nbrs.idx
     mat = solver._material_columns(params, state.material_id)
     c_l = p_wave_speed(mat.K, mat.G, mat.rho0)
-    p = jax.jit(lambda x: physics.pairs(kernel, x, idx, params.h))(state.x)
-    L = jax.jit(lambda p, v: physics.velocity_gradient(p, v, state.mass / state.rho))(p, state.v)
+    L = jax.jit(lambda x, v: physics.rate_sums(kernel, x, idx, params.h, v, state.mass, state.mass / state.rho)[0])(
+        state.x, state.v
+    )
     shift = jnp.asarray(config.skin, state.x.dtype)
+
+    def internal(x, v, S, rho):
+        return solver.internal_acceleration(config, params, state._replace(x=x, v=v, S=S, rho=rho), idx)[0]
+
+    def rates(x, v, rho):
+        return physics.rate_sums(kernel, x, idx, params.h, v, state.mass, state.mass / rho)
+
+    def contact(x, v):
+        return die_contact(config, params, x, v, state.mass, c_l, state.dies)[:2]
 
     def constitutive(S, L, eps_p):
         S = S + params.dt * physics.jaumann_rate(S, L, mat.G)
@@ -63,25 +89,18 @@ def parts(dim: int, n: int, steps: int, repeats: int) -> dict:
     jobs = {
         "neighbour update": (lambda nb, x: nb.update(x - lo).idx, nbrs, state.x),
         "neighbour rebuild": (lambda nb, x: nb.update(x - lo + shift).idx, nbrs, state.x),
-        "pair geometry": (lambda x: physics.pairs(kernel, x, idx, params.h), state.x),
-        "internal acceleration": (lambda st: solver.internal_acceleration(config, params, st, idx)[0], state),
-        "die contact": (
-            lambda x, v: die_contact(config, params, x, v, state.mass, c_l, state.dies)[:2],
-            state.x,
-            state.v,
-        ),
-        "rates (L, drho/dt)": (
-            lambda p, v: (
-                physics.velocity_gradient(p, v, state.mass / state.rho),
-                physics.continuity(p, v, state.mass),
-            ),
-            p,
-            state.v,
-        ),
+        "internal acceleration": (internal, state.x, state.v, state.S, state.rho),
+        "die contact": (contact, state.x, state.v),
+        "rates (L, drho/dt)": (rates, state.x, state.v, state.rho),
         "constitutive": (constitutive, state.S, L, state.eps_p),
         "diagnostics": (lambda st: solver._update_diagnostics(config, st.diag, st, jnp.zeros((), st.x.dtype)), state),
         "single step": (lambda st, nb: step(st, nb, params), state, nbrs),
     }
+    if gradient:
+        jobs["internal acceleration, reverse mode"] = (_vjp(internal), state.x, state.v, state.S, state.rho)
+        jobs["die contact, reverse mode"] = (_vjp(contact), state.x, state.v)
+        jobs["rates, reverse mode"] = (_vjp(rates), state.x, state.v, state.rho)
+        jobs["constitutive, reverse mode"] = (_vjp(lambda S, L: constitutive(S, L, state.eps_p)), state.S, L)
     out = {}
     for name, (fn, *args) in jobs.items():
         _, wall, cpu = timed(jax.jit(fn), *args, repeats=repeats)
@@ -92,7 +111,13 @@ def parts(dim: int, n: int, steps: int, repeats: int) -> dict:
         "wall_ms": 1e3 * float(np.median(wall)) / steps,
         "cpu_ms": 1e3 * float(np.median(cpu)) / steps,
     }
-    return {"dim": dim, "n_particles": int(state.x.shape[0]), "slots": int(idx.shape[1]), "parts": out}
+    return {
+        "dim": dim,
+        "n_particles": int(state.x.shape[0]),
+        "slots": int(idx.shape[1]),
+        "switches": switches(config),
+        "parts": out,
+    }
 
 
 def main(argv=None) -> dict:
@@ -102,13 +127,16 @@ def main(argv=None) -> dict:
     ap.add_argument("--n", type=int, default=10000, help="particle count")
     ap.add_argument("--steps", type=int, default=50, help="steps of the timed rollout")
     ap.add_argument("--repeats", type=int, default=9)
+    ap.add_argument("--gradient", action="store_true", help="also time the parts in reverse mode")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="scene parameter override")
     args = ap.parse_args(argv)
+    SCENE_SETS[:] = args.set
     if args.quick:
         args.n, args.steps, args.repeats = 500, 10, 2
     if args.n < 10 or args.steps < 1 or args.repeats < 1:
         raise ValueError("--n must be >= 10, --steps and --repeats >= 1")
     info = machine()
-    res = parts(args.dim, args.n, args.steps, args.repeats)
+    res = parts(args.dim, args.n, args.steps, args.repeats, args.gradient)
     res["machine"] = info
     print(f"{info['cpu']}, {info['nproc']} cores; {res['dim']}D, N={res['n_particles']}, {res['slots']} slots/particle")
     print(f"{'part':42s} {'wall [ms]':>10s} {'CPU [ms]':>10s}")

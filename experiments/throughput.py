@@ -19,6 +19,9 @@ For each dimension and particle count N:
   force plus final kinetic energy) with respect to every parameter and the initial velocities, against
   the forward evaluation of the same scalar; the ratio of their median times.
 
+The scene is built with its own defaults; ``--set NAME=VALUE`` overrides a scene parameter (for instance a
+physics switch), and the JSON records the switches of the ``Config`` that ran.
+
 Writes ``experiments/results/throughput.json`` and ``throughput.png`` (cost per particle-step against N,
 which stays flat when the step scales linearly). ``--quick`` runs two small sizes per dimension.
 """
@@ -39,6 +42,7 @@ import numpy as np
 
 import jaxforge as jf
 from jaxforge import solver
+from jaxforge.cli import parse_sets
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SIZE = {2: 0.2, 3: 0.12}  # block width = height (2D), cylinder diameter = height (3D) [m]
@@ -76,9 +80,18 @@ def spacing(dim: int, n: int) -> float:
     return size / max(int(round(rows)), 2)
 
 
+SCENE_SETS: list = []  # --set NAME=VALUE items, read as jaxforge run reads them, for both scenes
+
+
+def switches(config) -> dict:
+    """The boolean switches of ``config`` (which terms the step computes)."""
+    return {k: v for k, v in vars(config).items() if isinstance(v, bool)}
+
+
 def setup(dim: int, n: int):
     """The upsetting scene with about ``n`` particles, started in uniform compression at the die speed."""
-    s = jf.build_scene(f"upsetting-{dim}d", dx=float(spacing(dim, n)))
+    name = f"upsetting-{dim}d"
+    s = jf.build_scene(name, dx=float(spacing(dim, n)), **parse_sets(name, SCENE_SETS))
     x = s.state.x
     rate = SPEED / SIZE[dim]
     v = jnp.concatenate([rate / (dim - 1) * x[:, :-1], -rate * x[:, -1:]], -1)
@@ -143,6 +156,7 @@ def measure_forward(dim: int, n_target: int, repeats: int) -> dict:
         "rebuild_s": t_rebuild,
         "steps_per_rebuild": steps_per_rebuild,
         "particle_steps_per_s_with_rebuilds": n / t_amortised,
+        "switches": switches(s.config),
     }
 
 
@@ -239,7 +253,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--grad-steps", type=int, default=10, help="steps of the differentiated rollout")
     ap.add_argument("--repeats", type=int, default=7, help="timed calls per measurement (median reported)")
     ap.add_argument("--tag", default="", help="suffix of the output file names")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="scene parameter override")
     args = ap.parse_args(argv)
+    SCENE_SETS[:] = args.set
     if args.quick:
         args.sizes_2d, args.sizes_3d = [300, 1000], [300, 1000]
         args.grad_sizes_2d, args.grad_sizes_3d = [300], [300]
