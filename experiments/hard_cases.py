@@ -10,12 +10,12 @@
    ``omega t`` (angular momentum conserved), stays round and in one piece, and its stress stays bounded by
    the dynamic overshoot instead of growing (the Jaumann rate keeps a rotating stress objective).
 
-3. Near-perfect plasticity: frictionless plane-strain upsetting (scene ``upsetting-2d``, as in
-   ``tests/test_upsetting.py``: 20 m/s, ``alpha = 0.5``, ``h = 1.5 dx``) with ``H = 0`` and ``H = 1e-4 sigma_y``.
-   Expected: the force per metre plateaus at the rigid-perfectly-plastic ``(2/sqrt 3) sigma_y W0 H0 / H``
-   (the contact width by volume conservation); errors are reported against it and against the
-   elastic-plastic homogeneous solution of the same model. Only 0-20 % reduction is compared: beyond about
-   22 % the lattice pairs into columns (README, upsetting), which is not a hardening effect.
+3. Near-perfect plasticity: frictionless plane-strain upsetting (scene ``upsetting-2d`` with its die ghosts
+   and density diffusion, as in ``tests/test_upsetting.py``: 10 m/s, ``alpha = 0.5``, ``h = 1.5 dx``, to 41 %)
+   with ``H = 0`` and ``H = 1e-4 sigma_y``. Expected: the force per metre plateaus at the
+   rigid-perfectly-plastic ``(2/sqrt 3) sigma_y W0 H0 / H`` (the contact width by volume conservation);
+   errors are reported against it over 5-20 %, 5-37.5 % and 5-40 % reduction, and against the
+   elastic-plastic homogeneous solution of the same model.
 4. A thin flash (scene ``thin-flash-2d``): a slab one or two particles thick between two flat dies closing
    symmetrically to a gap below two spacings (two layers to 1 dx, one layer to 0.5 dx), plus a four-layer
    slab at the same reduction as a control. Expected: finite, no particle centre inside or through a die,
@@ -151,8 +151,8 @@ def with_hardening(setup, hardening: float):
     return setup.params._replace(material=mat._replace(H=jnp.full_like(mat.H, hardening)))
 
 
-def perfect_plasticity(dx: float, hardening_ratios, reduction: float = 0.21) -> list[dict]:
-    s = jf.build_scene("upsetting-2d", dx=dx, speed=20.0, alpha=0.5, reduction=reduction, h_factor=1.5)
+def perfect_plasticity(dx: float, hardening_ratios, reduction: float = 0.41) -> list[dict]:
+    s = jf.build_scene("upsetting-2d", dx=dx, speed=10.0, alpha=0.5, reduction=reduction, h_factor=1.5)
     sigma_y = float(s.params.material.sigma_y[0])
     height, width = s.info["height"], s.info["width_lattice"]
     out = []
@@ -168,6 +168,8 @@ def perfect_plasticity(dx: float, hardening_ratios, reduction: float = 0.21) -> 
         rigid = plane_strain_force(params.material, width, height, stroke, elastic=False)
         elastic_plastic = plane_strain_force(params.material, width, height, stroke)
         win = (red >= 0.05) & (red <= 0.20)
+        win_375 = (red >= 0.05) & (red <= 0.375)
+        win_40 = (red >= 0.05) & (red <= 0.40)
         after_ramp = (red >= 0.02) & (red <= 0.20)
         err_rigid = force / rigid - 1.0
         err_ep = force[after_ramp] / elastic_plastic[after_ramp] - 1.0
@@ -184,6 +186,8 @@ def perfect_plasticity(dx: float, hardening_ratios, reduction: float = 0.21) -> 
                 "max_penetration_dx": float(r.state.diag.max_penetration) / dx,
                 "max_abs_err_rigid_5_20": float(np.abs(err_rigid[win]).max()),
                 "mean_err_rigid_5_20": float(err_rigid[win].mean()),
+                "max_abs_err_rigid_5_37p5": float(np.abs(err_rigid[win_375]).max()),
+                "max_abs_err_rigid_5_40": float(np.abs(err_rigid[win_40]).max()),
                 "max_abs_err_rigid_2_20": float(np.abs(err_rigid[after_ramp]).max()),
                 "max_abs_err_elastic_plastic_2_20": float(np.abs(err_ep).max()),
                 "peak_force_over_rigid_0_2": float((force / rigid)[(red > 0) & (red < 0.02)].max()),
@@ -291,8 +295,8 @@ def plot_plasticity(runs, path):
             label=f"dx {run['dx'] * 1e3:.0f} mm, H = {run['hardening_over_sigma_y']:g} sigma_y",
         )
     ax.axhline(1.0, color="k", lw=0.8)
-    ax.set(xlabel="height reduction [%]", ylabel="F / rigid-perfectly-plastic", ylim=(0.8, 1.15))
-    ax.set_title("Frictionless plane-strain upsetting, H -> 0", fontsize=10)
+    ax.set(xlabel="height reduction [%]", ylabel="F / rigid-perfectly-plastic", ylim=(0.7, 1.15))
+    ax.set_title("Frictionless plane-strain upsetting (die ghosts, 10 m/s), H -> 0", fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -343,14 +347,15 @@ def plot_energy(run, path):
 def print_plasticity(runs):
     print("near-perfect plasticity (upsetting-2d, frictionless)")
     print(
-        "  dx[mm]  H/sigma_y    N  steps  max|err| 5-20%  mean  max|err| 2-20%  vs e-p 2-20%  peak 0-2%  W/W_vol"
-        "  pen/dx  wall[s]"
+        "  dx[mm]  H/sigma_y    N  steps  max|err| 5-20%  mean  5-37.5%  5-40%  2-20%  vs e-p 2-20%  peak 0-2%"
+        "  W/W_vol  pen/dx  wall[s]"
     )
     for r in runs:
         print(
             f"  {r['dx'] * 1e3:5.0f}  {r['hardening_over_sigma_y']:8.0e} {r['n_particles']:5d} {r['n_steps']:6d}"
             f"  {r['max_abs_err_rigid_5_20'] * 100:8.2f} %   {r['mean_err_rigid_5_20'] * 100:+6.2f} %"
-            f"  {r['max_abs_err_rigid_2_20'] * 100:8.2f} %  {r['max_abs_err_elastic_plastic_2_20'] * 100:8.2f} %"
+            f"  {r['max_abs_err_rigid_5_37p5'] * 100:6.2f} % {r['max_abs_err_rigid_5_40'] * 100:6.2f} %"
+            f"  {r['max_abs_err_rigid_2_20'] * 100:6.2f} %  {r['max_abs_err_elastic_plastic_2_20'] * 100:8.2f} %"
             f"   {r['peak_force_over_rigid_0_2']:.3f}   {r['final_width_over_volume_width']:.4f}"
             f"  {r['max_penetration_dx']:+.2f}  {r['wall_s']:6.1f}"
         )

@@ -9,10 +9,14 @@
   and keep its angular momentum (the radius changes by ~1e-3, so ``omega`` by ~2e-3: 1 % tolerance;
   without the correction the spurious surface strain rate of a rotating body destroys 36 % of the
   angular momentum within an eighth of a turn), stay round and in one piece.
-* Near-perfect plasticity: frictionless plane-strain upsetting (``tests/test_upsetting.py``'s run, so the
-  compiled rollout is shared) with ``H = 0`` and ``H = 1e-4 sigma_y``: finite, no die penetration, and the
-  force on the rigid-perfectly-plastic plateau ``(2/sqrt 3) sigma_y W0 H0 / H`` within 3 % over 5-20 %
-  reduction (as for the hardening run; the lattice pairs into columns beyond ~22 %, so no further).
+* Near-perfect plasticity: frictionless plane-strain upsetting (``tests/test_upsetting.py``'s run, with die
+  ghosts, so the compiled rollout is shared) with ``H = 0`` and ``H = 1e-4 sigma_y``: finite, no die
+  penetration, and the force on the rigid-perfectly-plastic plateau ``(2/sqrt 3) sigma_y W0 H0 / H`` within
+  3 % from 5 to 35 % reduction (measured at most 2.1 %, as for Al's own hardening). Not asserted: between
+  37.5 and 40 % the force of the H = 0 run departs by up to 11 % (8.5 % at 1e-4 sigma_y) in a short
+  excursion, where a run with Al's hardening stays within 0.7 % (cause not found). At dx 10 mm
+  (``experiments/hard_cases.py``) the force falls from 20 % reduction on, to 0.74 of the plateau at 35 %,
+  with Al's hardening as well, so that is not an effect of H -> 0.
 * A thin flash (scene ``thin-flash-2d``) one and two particles thick, squeezed to a gap of 0.5 and 1 dx:
   finite, every particle centre stays between the dies and at least 0.2 dx from them, the particles' volume
   ``sum m / rho`` is kept, and the two-layer slab spreads as area conservation says (``W0 t0 / gap``, 3 %)
@@ -119,7 +123,7 @@ def _with_hardening(params, hardening):
 
 
 def test_near_perfect_plasticity_plateaus_at_the_rigid_plastic_force():
-    s = jf.build_scene("upsetting-2d", dx=0.02, speed=10.0, alpha=0.5, reduction=0.21, h_factor=1.5)
+    s = jf.build_scene("upsetting-2d", dx=0.02, speed=10.0, alpha=0.5, reduction=0.41, h_factor=1.5)
     sigma_y = float(s.params.material.sigma_y[0])
     forces = []
     for hardening in (0.0, 1e-4 * sigma_y):
@@ -129,13 +133,13 @@ def test_near_perfect_plasticity_plateaus_at_the_rigid_plastic_force():
         assert float(r.state.diag.max_penetration) < 0.1 * float(s.params.dx)
         stroke = -r.trajectory.die_offset[:, 1, 1]
         red = stroke / s.info["height"]
-        window = (red >= 0.05) & (red <= 0.20)
+        window = (red >= 0.05) & (red <= 0.35)
         rigid = plane_strain_force(params.material, s.info["width_lattice"], s.info["height"], stroke, elastic=False)
         force = r.trajectory.die_force[:, 1, 1]
         assert np.max(np.abs(force[window] / rigid[window] - 1.0)) < 0.03
         forces.append(force[window])
-    # The limit H -> 0 is regular: the hardening adds (2/sqrt 3) H ln(H0/H) / sigma_y = 3e-5 here; float32
-    # round-off growing through the flow makes the two runs differ by ~1e-3 (measured).
+    # The limit H -> 0 is regular: the hardening adds at most (2/sqrt 3) H ln(H0/H) / sigma_y = 5e-5 here;
+    # float32 round-off growing through the flow makes the two runs differ by more (measured ~1e-3).
     assert np.max(np.abs(forces[1] / forces[0] - 1.0)) < 1e-2
 
 
