@@ -7,7 +7,7 @@ height-reduction windows 5-20 % and 5-40 %, and the upper/lower die force imbala
 inertia); saves the curves as PNG and the table as JSON in ``experiments/results/``. The die is ramped to
 10 m/s by default, with die ghosts and density diffusion (:mod:`jaxforge.boundary`).
 
-    python experiments/upsetting.py            # full: 2D at dx = 0.04, 0.02, 0.01 m; 3D (0.2 m x 0.12 m) at
+    python experiments/upsetting.py            # full: 2D at dx = 0.04, 0.02, 0.01 m; 3D (0.18 m x 0.12 m) at
                                                # 0.03, 0.02 m; twice the speed or alpha (2D, dx = 0.02 m);
                                                # and without die ghosts and density diffusion
     python experiments/upsetting.py --quick    # smoke test: one coarse 2D run to 10 %
@@ -42,7 +42,7 @@ def reference(dim, info, stroke, friction):
 
 
 def run_case(dim, dx, friction, reduction, speed, alpha, h_factor, ghosts=True):
-    size = {} if dim == 2 else {"width": 0.2, "height": 0.12}
+    size = {} if dim == 2 else {"width": 0.18, "height": 0.12}
     s = jf.build_scene(
         f"upsetting-{dim}d",
         dx=dx,

@@ -10,10 +10,10 @@ What holds at any resolution and is asserted here:
   inertia, which it neglects, only lower it (Rayleigh's principle), and a clamp of finite stiffness lowers
   it further; so the period is at least the theory's T = 0.2541 s.
 
-The period within 10 % of theory is NOT reached at this resolution: 4 layers give T = 0.366 s (+44 %).
-A plate a few particles thick is too soft in SPH: the error falls steadily with the spacing (6, 8, 10
-layers: +34 %, +28 %, +24 %), and a linear extrapolation from 8 and 10 layers gives 0.274 s (+8 %),
-next to Gray et al.'s total-Lagrangian 0.2746 s (``experiments/oscillating_plate.py``,
+The period within 10 % of theory is NOT reached at this resolution: 4 layers give T = 0.355 s (+40 %),
+with the corrected velocity gradient the scene uses. A plate a few particles thick is too soft in SPH: the
+error falls at first order with the spacing (6, 8, 10, 12, 16 layers: +24 %, +18 %, +15 %, +13 %, +10.9 %),
+and a linear extrapolation from 12 and 16 layers gives 0.265 s (+4 %) (``experiments/oscillating_plate.py``,
 ``experiments/results/plate.json``). The softness comes from the truncated kernel of the particles
 within ~2h of the free surfaces, which carry the bending stress. The rest of the gap to theory is the
 physics thin-plate theory leaves out (shear deformation and rotary inertia, about +1 % at L/H = 10 by

@@ -45,7 +45,7 @@ def _run(dim, friction):
     if dim == 2:
         kw["h_factor"] = 1.5
     else:
-        kw.update(width=0.2, height=0.12)
+        kw.update(width=0.18, height=0.12)
     s = jf.build_scene(f"upsetting-{dim}d", **kw)
     r = jf.simulate(s.config, s.params, s.state, n_steps=s.n_steps, save_every=s.save_every)
     tr = r.trajectory

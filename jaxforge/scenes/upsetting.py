@@ -56,7 +56,8 @@ def upsetting_setup(
         x = lattice.block((-0.5 * width, 0.0), (0.5 * width, height), dx)
     else:
         x = lattice.cylinder((0.0, 0.0, 0.5 * height), 0.5 * width, height, dx, axis=2)
-    spread = 0.5 * width / np.sqrt(1.0 - reduction) + 4 * dx
+    # Volume is conserved: a plane-strain block widens as 1/(1 - r), a cylinder as 1/sqrt(1 - r).
+    spread = 0.5 * width / (1.0 - reduction) ** (1.0 if dim == 2 else 0.5) + 4 * dx
     lo = [-spread] * (dim - 1) + [-2 * dx]
     hi = [spread] * (dim - 1) + [height + 2 * dx]
     slab = 2 * dx
