@@ -1,5 +1,9 @@
 """Accuracy against cost: error against resolution and against wall time on cases with a known answer.
 
+The study measures the plain discretisation: the upsetting cases run without die ghosts and density
+diffusion and the plate without the corrected velocity gradient, the settings of the engine it was run on
+(commit b603cc7), though the scenes now switch these on by default (README, upsetting and plate).
+
 Cases (``--cases``):
 
 * ``upsetting-2d``: frictionless plane-strain upsetting of a 0.2 m square Al 6061 block at 20 m/s. Error: the
@@ -102,7 +106,14 @@ CASES = {
         (10, 20, 30, 40),
         (10, 30),
         (30,),
-        {"reduction": 0.21, "speed": 20.0, "alpha": 0.5, "h_factor": 1.5},
+        {
+            "reduction": 0.21,
+            "speed": 20.0,
+            "alpha": 0.5,
+            "h_factor": 1.5,
+            "die_ghosts": False,
+            "density_diffusion": False,
+        },
         viscosity=True,
         stress=False,
     ),
@@ -113,7 +124,14 @@ CASES = {
         (6, 8, 10, 12),
         (6, 10),
         (),
-        {"reduction": 0.21, "speed": 20.0, "alpha": 0.5, "h_factor": 1.3},
+        {
+            "reduction": 0.21,
+            "speed": 20.0,
+            "alpha": 0.5,
+            "h_factor": 1.3,
+            "die_ghosts": False,
+            "density_diffusion": False,
+        },
         viscosity=True,
         stress=False,
     ),
@@ -124,7 +142,7 @@ CASES = {
         (4, 6, 8),
         (4, 6),
         (),
-        {"periods": 0.8},
+        {"periods": 0.8, "gradient_correction": False},
         viscosity=True,
         stress=True,
     ),
