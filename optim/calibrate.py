@@ -9,11 +9,10 @@ through the whole rollout.
 Because the two resolutions differ, the fitted values carry the model's discretisation error, so the
 recovered values are compared with the truth and the difference is reported, not hidden. The default case is
 chosen so that this error is small: 10 and 12 particles across the block (dx 0.02 m and 0.0167 m), 10 m/s,
-strokes from 3 % to 18 % height reduction (below the ~20 % where the square lattice starts to buckle into
-columns and the force drops). There the two resolutions' curves differ by 0.5 % on average, while hardening
-adds 25 % to the flow stress over the fitted range, so H is identifiable. The quick case (6 and 8 particles
-across, 20 m/s, 10 % reduction) is a smoke run: its curves differ by ~10 % between resolutions and the
-recovered values are off by as much.
+strokes from 3 % to 18 % height reduction. There the two resolutions' curves differed by 0.5 % on average
+(measured before the upsetting scene gained die ghosts), while hardening adds 25 % to the flow stress over the
+fitted range, so H is identifiable. The quick case (6 and 8 particles across, 20 m/s, 10 % reduction) is a
+smoke run: its curves differed by ~10 % between resolutions and the recovered values were off by as much.
 
 Command line::
 
