@@ -78,6 +78,7 @@ def main():
     ap.add_argument("--periods", type=float, default=0.8, help="run length in thin-plate periods")
     ap.add_argument("--no-artificial-stress", action="store_true", help="switch artificial stress off")
     ap.add_argument("--no-gradient-correction", action="store_true", help="plain SPH velocity gradient")
+    ap.add_argument("--tag", default="", help="suffix of the output file names")
     ap.add_argument("--quick", action="store_true", help="smoke mode: 4 layers, 0.8 periods")
     args = ap.parse_args()
     layers = [4] if args.quick else args.layers
@@ -110,6 +111,7 @@ def main():
         )
     RESULTS.mkdir(exist_ok=True)
     tag = "plate_quick" if args.quick else ("plate_no_as" if args.no_artificial_stress else "plate")
+    tag += args.tag
     (RESULTS / f"{tag}.json").write_text(json.dumps(summary, indent=1))
 
     import matplotlib
