@@ -12,9 +12,9 @@ What holds at any resolution and is asserted here:
 
 The period within 10 % of theory is NOT reached at this resolution: 4 layers give T = 0.355 s (+40 %),
 with the corrected velocity gradient the scene uses. A plate a few particles thick is too soft in SPH: the
-error falls at first order with the spacing (6, 8, 10, 12, 16 layers: +24 %, +18 %, +15 %, +13 %, +10.9 %),
-and a linear extrapolation from 12 and 16 layers gives 0.265 s (+4 %) (``experiments/oscillating_plate.py``,
-``experiments/results/plate.json``). The softness comes from the truncated kernel of the particles
+error falls at first order with the spacing (6, 8, 10, 12, 16, 20 layers: +24 %, +18 %, +15 %, +13 %, +10.9 %,
++9.5 %), and a linear extrapolation from 12 and 16 layers gives 0.265 s (+4 %) (``experiments/oscillating_plate.py``,
+``experiments/results/plate.json`` and ``plate_20.json``). The softness comes from the truncated kernel of the particles
 within ~2h of the free surfaces, which carry the bending stress. The rest of the gap to theory is the
 physics thin-plate theory leaves out (shear deformation and rotary inertia, about +1 % at L/H = 10 by
 Timoshenko beam theory) and the compliance of a clamp made of particles.
