@@ -11,8 +11,9 @@ in the die's frame (free slip: the normal component reversed, the tangential kep
 image lattice continues the workpiece's lattice, so a particle near it sees a full neighbourhood.
 
 For a plane, ``|x_a - x_b'| >= |x_a - x_b|`` when ``a`` and ``b`` are on the same side, so every image
-within reach of ``a`` belongs to one of ``a``'s neighbours or to ``a`` itself: the images are found in the
-neighbour list's slots plus one self slot, with no search of their own. The forces of the images on the
+within reach of ``a`` belongs to one of ``a``'s neighbours or to ``a`` itself: the images are summed over the
+neighbour list's slots plus one self slot, with no search of their own, by the same pair terms and slot-by-slot
+sums (:func:`jaxforge.physics.slot_sum`) as the particles. The forces of the images on the
 particles are part of each die's reaction, and their normal part is the normal force of Coulomb friction
 (:func:`jaxforge.contact.die_contact`). The penalty contact stays in place behind them.
 
@@ -31,110 +32,104 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxforge.safe import safe_div, safe_norm, safe_sqrt
+from jaxforge import physics
+from jaxforge.contact import die_surface
 
 
-class Ghosts(NamedTuple):
-    """The die images seen by each particle: ``(N, K + 1)`` slots, the neighbour list's slots and a self slot.
+class Images(NamedTuple):
+    """Each particle's image across its nearest die: position ``x`` ``(N, dim)``; the die's outward unit
+    ``normal`` ``(N, dim)`` and one-hot index ``die`` ``(N, n_dies)``; ``near``, the particle is within the
+    kernel support ``2h`` of that die (only then is its image summed); ``reflect``, ``I - 2 n n^T``."""
 
-    ``j``: the particle whose image sits in the slot; ``valid``: slot holds an image within the kernel
-    support; ``rij = x_a - x_b'``, ``r`` and ``grad_w`` (with respect to ``x_a``) as in
-    :class:`jaxforge.physics.Pairs`; ``normal`` ``(N, dim)`` and ``die`` ``(N, n_dies)`` (one-hot) of each
-    particle's nearest die; ``reflect`` ``(N, dim, dim)``, its reflection ``I - 2 n n^T``.
-    """
-
-    j: jnp.ndarray
-    valid: jnp.ndarray
-    rij: jnp.ndarray
-    r: jnp.ndarray
-    grad_w: jnp.ndarray
+    x: jnp.ndarray
     normal: jnp.ndarray
     die: jnp.ndarray
+    near: jnp.ndarray
     reflect: jnp.ndarray
 
 
-def _nearest_die(config, x, dies):
-    """Signed distance, outward unit normal and one-hot index of each particle's nearest die."""
-    phis, normals = [], []
-    for k, spec in enumerate(config.dies):
-        phi, grad = jax.vmap(jax.value_and_grad(spec.shape.sdf))(x - dies.offset[k])
-        phis.append(phi)
-        normals.append(safe_div(1.0, safe_norm(grad))[:, None] * grad)
-    phi = jnp.stack(phis)
+def images(config, x, h, dies) -> Images:
+    """The images of the particles ``x`` across their nearest die (``dies``: :class:`~jaxforge.model.DieState`)."""
+    surfaces = [die_surface(spec.shape, x, dies.offset[k]) for k, spec in enumerate(config.dies)]
+    phi = jnp.stack([s[0] for s in surfaces])
     die = jax.nn.one_hot(jnp.argmin(phi, 0), len(config.dies), dtype=x.dtype)
-    return jnp.min(phi, 0), jnp.einsum("nk,knd->nd", die, jnp.stack(normals)), die
+    phi = jnp.min(phi, 0)
+    normal = jnp.einsum("nk,knd->nd", die, jnp.stack([s[1] for s in surfaces]))
+    reflect = jnp.eye(x.shape[1], dtype=x.dtype) - 2.0 * normal[:, :, None] * normal[:, None, :]
+    return Images(x - 2.0 * phi[:, None] * normal, normal, die, (phi > 0.0) & (phi < 2.0 * h), reflect)
 
 
-def ghosts(config, kernel, x, idx, h, dies) -> Ghosts:
-    """The images of the particles ``x`` across their nearest die (``dies``: :class:`~jaxforge.model.DieState`)
-    in the slots of the dense neighbour list ``idx``."""
-    n, dim = x.shape
-    phi, normal, die = _nearest_die(config, x, dies)
-    image = x - 2.0 * phi[:, None] * normal
-    slots = jnp.concatenate([idx, jnp.arange(n, dtype=idx.dtype)[:, None]], 1)
-    real = slots < n
-    j = jnp.where(real, slots, 0)
-    near = (phi > 0.0) & (phi < 2.0 * h)
-    rij = [jnp.where(real, x[:, i, None] - image[j, i], 0.0) for i in range(dim)]
-    r = safe_sqrt(sum(c * c for c in rij))
-    valid = real & near[j] & (r < 2.0 * h)
-    dw_r = safe_div(jnp.where(valid, kernel.dw(r, h, dim), 0.0), r)
-    reflect = jnp.eye(dim, dtype=x.dtype) - 2.0 * normal[:, :, None] * normal[:, None, :]
-    return Ghosts(j, valid, jnp.stack(rij, -1), r, jnp.stack([dw_r * c for c in rij], -1), normal, die, reflect)
-
-
-def image_velocity(g: Ghosts, v, dies):
+def image_velocity(im: Images, v, dies):
     """Each particle's image velocity ``(N, dim)``: reflected in its die's frame (free slip)."""
-    vd = g.die @ dies.velocity
+    vd = im.die @ dies.velocity
     rel = v - vd
-    return vd + rel - 2.0 * jnp.sum(rel * g.normal, -1, keepdims=True) * g.normal
+    return vd + rel - 2.0 * jnp.sum(rel * im.normal, -1, keepdims=True) * im.normal
 
 
-def momentum(g: Ghosts, mass, rho, sigma, S, P, v, c, h, alpha, beta, dies, viscosity: bool):
+def _mask(im: Images):
+    # As a float: the slot sums' gathers pass cotangents back for every gathered array.
+    return im.near.astype(im.x.dtype)
+
+
+def _slots(idx):
+    """The neighbour list's slots and a self slot, ``(N, K + 1)``."""
+    return jnp.concatenate([idx, jnp.arange(idx.shape[0], dtype=idx.dtype)[:, None]], 1)
+
+
+def momentum(kernel, im: Images, x, idx, h, mass, rho, S, P, dies, viscosity=None):
     """Acceleration of each particle by the images ``(N, dim)``, and the force of each die's images on each
     particle ``(n_dies, N, dim)`` [N] (the die's reaction is minus its sum over particles).
 
-    ``sigma`` is the particles' stress, ``S`` and ``P`` its deviator and pressure (the image's stress is
-    ``M S M - P I``); with ``viscosity`` Monaghan's viscosity acts between a particle and approaching images.
+    ``S`` and ``P`` are the particles' deviator and pressure (an image's stress is ``M S M - P I``);
+    ``viscosity=(v, c, alpha, beta)`` adds Monaghan's viscosity between a particle and approaching images.
     """
-    dim = sigma.shape[-1]
-    j = g.j
-    A = sigma / (rho**2)[:, None, None]
-    S_img = g.reflect @ S @ g.reflect
-    A_img = (S_img - P[:, None, None] * jnp.eye(dim, dtype=S.dtype)) / (rho**2)[:, None, None]
-    mb = mass[j] * g.valid
-    grad = [g.grad_w[..., k] for k in range(dim)]
-    pi = 0.0
-    if viscosity:
-        vi = image_velocity(g, v, dies)
-        dv = [vi[:, i][j] - v[:, i, None] for i in range(dim)]
-        vr = -sum(dv[i] * g.rij[..., i] for i in range(dim))
-        mu = h * vr / (g.r**2 + 0.01 * h**2)
-        c_ab = 0.5 * (c[:, None] + c[j])
-        rho_ab = 0.5 * (rho[:, None] + rho[j])
-        pi = jnp.where(g.valid & (vr < 0.0), (-alpha * c_ab * mu + beta * mu**2) / rho_ab, 0.0)
-    slot = jnp.stack(
-        [
-            mb * (sum((A[:, i, k, None] + A_img[:, i, k][j]) * grad[k] for k in range(dim)) - pi * grad[i])
-            for i in range(dim)
-        ],
-        -1,
-    )
-    acc = jnp.sum(slot, 1)
-    per_die = jnp.einsum("n,nsd,nsk->knd", mass, slot, g.die[j])
-    return acc, per_die
+    n, dim = x.shape
+    eye = jnp.eye(dim, dtype=S.dtype)
+    xs = physics._columns(x)
+    A = physics._entries((S - P[:, None, None] * eye) / (rho**2)[:, None, None])
+    A_img = physics._entries((im.reflect @ S @ im.reflect - P[:, None, None] * eye) / (rho**2)[:, None, None])
+    table = {"x": physics._columns(im.x), "A": A_img, "mass": mass, "near": _mask(im), "die": physics._columns(im.die)}
+    if viscosity is not None:
+        v, c, alpha, beta = viscosity
+        vs = physics._columns(v)
+        table.update(v=physics._columns(image_velocity(im, v, dies)), c=c, rho=rho)
+
+    def body(b, valid):
+        valid = valid & (b["near"] > 0.0)
+        rij, r, _, g = physics._geometry(kernel, xs, b["x"], valid, h, with_w=False)
+        pi = None
+        if viscosity is not None:
+            dv = [v_b - v_a for v_b, v_a in zip(b["v"], vs)]
+            pi = physics._viscosity_term(dv, rij, r, c, b["c"], rho, b["rho"], valid, h, alpha, beta)
+        terms = physics._momentum_terms(b["mass"] * valid, A, b["A"], g, pi)
+        return {"acc": terms, "die": [[t * d for t in terms] for d in b["die"]]}
+
+    zero = jnp.zeros(n, x.dtype)
+    init = {"acc": [zero] * dim, "die": [[zero] * dim for _ in range(im.die.shape[1])]}
+    sums = physics.slot_sum(_slots(idx), body, init, table)
+    per_die = mass[None, :, None] * jnp.stack([jnp.stack(row, -1) for row in sums["die"]])
+    return jnp.stack(sums["acc"], -1), per_die
 
 
-def rates(g: Ghosts, v, mass, rho, dies):
+def rates(kernel, im: Images, x, idx, h, v, mass, volume, dies):
     """The images' part of the velocity gradient ``(N, dim, dim)`` and of the density rate ``(N,)``."""
-    dim = v.shape[-1]
-    vi = image_velocity(g, v, dies)
-    dv = [vi[:, i][g.j] - v[:, i, None] for i in range(dim)]
-    grad = [g.grad_w[..., k] for k in range(dim)]
-    vb = (mass / rho)[g.j] * g.valid
-    L = jnp.stack([jnp.stack([jnp.sum(vb * dv[i] * grad[k], 1) for k in range(dim)], -1) for i in range(dim)], -2)
-    drho = -jnp.sum(mass[g.j] * g.valid * sum(dv[i] * grad[i] for i in range(dim)), 1)
-    return L, drho
+    n, dim = x.shape
+    xs, vs = physics._columns(x), physics._columns(v)
+    table = {"x": physics._columns(im.x), "v": physics._columns(image_velocity(im, v, dies))}
+    table.update(volume=volume, mass=mass, near=_mask(im))
+
+    def body(b, valid):
+        valid = valid & (b["near"] > 0.0)
+        _, _, _, g = physics._geometry(kernel, xs, b["x"], valid, h, with_w=False)
+        dv = [v_b - v_a for v_b, v_a in zip(b["v"], vs)]
+        return {
+            "L": physics._outer_terms(b["volume"] * valid, dv, g),
+            "div": physics._divergence_term(b["mass"] * valid, dv, g),
+        }
+
+    zero = jnp.zeros(n, x.dtype)
+    sums = physics.slot_sum(_slots(idx), body, {"L": [[zero] * dim for _ in range(dim)], "div": zero}, table)
+    return physics._matrix(sums["L"]), -sums["div"]
 
 
 def density_diffusion(p, mass, rho, c, h, delta):

@@ -34,6 +34,13 @@ class ContactResult(NamedTuple):
     spring_energy: jnp.ndarray | None = None
 
 
+def die_surface(shape, x, offset):
+    """Signed distance of the points ``x`` to a die of ``shape`` moved by ``offset`` (negative inside), and the
+    unit outward normal there, ``(N,)`` and ``(N, dim)``."""
+    phi, grad = jax.vmap(jax.value_and_grad(shape.sdf))(x - offset)
+    return phi, safe_div(1.0, safe_norm(grad))[:, None] * grad
+
+
 def die_contact(config, params, x, v, mass, c_l, dies, split: bool = False, image_force=None) -> ContactResult:
     """Contact of every particle with every die of ``config`` at die kinematics ``dies``; ``split=True`` also
     returns the damping and friction forces and the spring energy (see :class:`ContactResult`).
@@ -48,9 +55,7 @@ def die_contact(config, params, x, v, mass, c_l, dies, split: bool = False, imag
     r0 = 0.5 * params.dx
     omega = safe_sqrt(params.contact_stiffness) * c_l / params.dx
     for k, spec in enumerate(config.dies):
-        local = x - dies.offset[k]
-        phi, grad = jax.vmap(jax.value_and_grad(spec.shape.sdf))(local)
-        n = safe_div(1.0, safe_norm(grad))[:, None] * grad
+        phi, n = die_surface(spec.shape, x, dies.offset[k])
         delta = r0 - phi
         vrel = v - dies.velocity[k]
         vn = jnp.sum(vrel * n, -1)

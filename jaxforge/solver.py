@@ -184,7 +184,8 @@ def make_step(config: Config, *, update_neighbors: bool = True) -> Callable:
         if update_neighbors:
             nbrs = nbrs.update(state.x - lo)
         dt = params.dt
-        acc, p, mat, contact = _total_acceleration(config, params, state, nbrs.idx)
+        im = boundary.images(config, state.x, params.h, state.dies) if config.die_ghosts else None
+        acc, p, mat, contact = _total_acceleration(config, params, state, nbrs.idx, im)
         v = _hold_clamped(state, state.v + dt * acc)
         x = state.x + dt * v
         L, drho = physics.rate_sums(
@@ -198,8 +199,9 @@ def make_step(config: Config, *, update_neighbors: bool = True) -> Callable:
             correction=config.gradient_correction,
         )
         if config.die_ghosts:
+            kernel = get_kernel(config.kernel)
             L_img, drho_img = boundary.rates(
-                _die_ghosts(config, params, state, nbrs.idx), v, state.mass, state.rho, state.dies
+                kernel, im, state.x, nbrs.idx, params.h, v, state.mass, state.mass / state.rho, state.dies
             )
             L, drho = L + L_img, drho + drho_img
         if config.density_diffusion:
@@ -220,35 +222,35 @@ def make_step(config: Config, *, update_neighbors: bool = True) -> Callable:
     return step
 
 
-def _total_acceleration(config: Config, params: Params, state: State, idx):
-    """Internal, contact and gravity acceleration, with the pair data, material columns and contact result."""
+def _total_acceleration(config: Config, params: Params, state: State, idx, images=None):
+    """Internal, contact and gravity acceleration, with the pair data, material columns and contact result.
+    With ``Config.die_ghosts`` the die images (:func:`boundary.images` at ``state``) act too; the step passes
+    the ``images`` it also uses for the rates."""
     acc, p, mat = internal_acceleration(config, params, state, idx)
     c_l = p_wave_speed(mat.K, mat.G, mat.rho0)
     image_force = None
     if config.die_ghosts:
-        P = pressure(state.rho, mat.K, mat.rho0)
+        if images is None:
+            images = boundary.images(config, state.x, params.h, state.dies)
+        viscosity = None
+        if config.artificial_viscosity:
+            viscosity = (state.v, sound_speed(mat.K, mat.rho0), params.alpha, params.beta)
         acc_img, image_force = boundary.momentum(
-            _die_ghosts(config, params, state, idx),
+            get_kernel(config.kernel),
+            images,
+            state.x,
+            idx,
+            params.h,
             state.mass,
             state.rho,
-            physics.stress(state.S, P),
             state.S,
-            P,
-            state.v,
-            sound_speed(mat.K, mat.rho0),
-            params.h,
-            params.alpha,
-            params.beta,
+            pressure(state.rho, mat.K, mat.rho0),
             state.dies,
-            config.artificial_viscosity,
+            viscosity,
         )
         acc = acc + acc_img
     contact = die_contact(config, params, state.x, state.v, state.mass, c_l, state.dies, image_force=image_force)
     return acc + contact.acc + params.gravity, p, mat, contact
-
-
-def _die_ghosts(config: Config, params: Params, state: State, idx):
-    return boundary.ghosts(config, get_kernel(config.kernel), state.x, idx, params.h, state.dies)
 
 
 def accelerations(config: Config, params: Params, state: State, nbrs):

@@ -55,8 +55,8 @@ def _velocity_gradient(config, params, state, nbrs, v):
     volume = state.mass / state.rho
     L, _ = physics.rate_sums(kernel, state.x, nbrs.idx, params.h, v, state.mass, volume)
     if config.die_ghosts:
-        g = boundary.ghosts(config, kernel, state.x, nbrs.idx, params.h, state.dies)
-        L = L + boundary.rates(g, v, state.mass, state.rho, state.dies)[0]
+        im = boundary.images(config, state.x, params.h, state.dies)
+        L = L + boundary.rates(kernel, im, state.x, nbrs.idx, params.h, v, state.mass, volume, state.dies)[0]
     return L
 
 
@@ -101,11 +101,10 @@ def test_uniformly_stressed_block_is_in_equilibrium_with_images(ghosts):
         # Away from the block's sides each column of particles carries the stress over its own width dx
         # through the images, pushing the dies apart.
         kernel = get_kernel(config.kernel)
-        g = boundary.ghosts(config, kernel, state.x, nbrs.idx, params.h, state.dies)
+        im = boundary.images(config, state.x, params.h, state.dies)
         P = jnp.zeros_like(state.rho)
-        c = sound_speed(params.material.K, params.material.rho0)[0] * jnp.ones_like(state.rho)
-        _, per_die = jax.jit(boundary.momentum, static_argnums=12)(
-            g, state.mass, state.rho, physics.stress(S, P), S, P, state.v, c, params.h, 0.0, 0.0, state.dies, False
+        _, per_die = jax.jit(boundary.momentum, static_argnums=0)(
+            kernel, im, state.x, nbrs.idx, params.h, state.mass, state.rho, S, P, state.dies
         )
         columns = np.unique(np.round(x[central, 0] / DX, 3)).size
         per_die = np.asarray(per_die)[:, central, 1].sum(1)
