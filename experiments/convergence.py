@@ -1,54 +1,52 @@
 """Accuracy against cost: error against resolution and against wall time on cases with a known answer.
 
-The study measures the plain discretisation: the upsetting cases run without die ghosts and density
-diffusion and the plate without the corrected velocity gradient, the settings of the engine it was run on
-(commit b603cc7), though the scenes now switch these on by default (README, upsetting and plate).
-
 Cases (``--cases``):
 
-* ``upsetting-2d``: frictionless plane-strain upsetting of a 0.2 m square Al 6061 block at 20 m/s. Error: the
-  RMS relative error of the upper-die force against the exact homogeneous elastic-plastic plane-strain
-  solution (``plane_strain_force(elastic=True)``) over 5-20 % height reduction, sampled at every step. Below
-  5 % the start of the stroke (speed ramp, elastic transient) dominates and does not shrink with ``dx``, so it
-  is reported apart, as ``err_0_20`` (the RMS force error over 0-20 % over the RMS reference force). Beyond about 22 % the square lattice pairs into columns (README, upsetting), so the
-  runs stop at 21 %. Also kept: the error over 5-15 %, the mean signed error per 2 % of reduction, and in 2D
-  the spread of the gaps between neighbouring particles of the middle row (a measure of pairing).
-* ``upsetting-3d``: the same for a 0.12 m cylinder against the exact axisymmetric solution
+* ``upsetting-2d``: frictionless plane-strain upsetting of a 0.2 m square Al 6061 block as the scene and
+  ``tests/test_upsetting.py`` run it: die ghosts and density diffusion on, the die ramped to 10 m/s,
+  ``alpha = 0.5``, ``h = 1.5 dx``, to 41 % height reduction. Error (``error``): the RMS relative error of the
+  upper-die force against the exact homogeneous elastic-plastic plane-strain solution
+  (``plane_strain_force(elastic=True)``) over 5-40 % reduction, sampled at every saved step. Below 5 % the
+  speed ramp and the elastic transient dominate; the die stops at 41 % and the force collapses, so the last
+  1 % before the stop is left out. Also kept: the RMS, largest and mean error over 5-20 % and 5-40 %
+  (``err_5_20``, ``max_err_5_40``, ...), the mean error per 2 % of reduction, and the spread of the gaps
+  between neighbouring particles of the middle row (a measure of pairing or banding).
+* ``upsetting-3d``: the same for a 0.12 m cylinder (``h = 1.3 dx``) against the exact axisymmetric solution
   (``axisymmetric_force``) on the lattice's actual cross-section.
 * ``plate``: the oscillating cantilever plate (Gray et al. 2001). Error: the period (twice the tip's first
-  return through its rest position) against thin-plate theory, ``T = 0.2541 s``.
+  return through its rest position) against thin-plate theory, ``T = 0.2541 s``. The scene now uses the
+  corrected velocity gradient by default; this case pins it off, as when its rows were measured.
 * ``press-2d``: a force-driven forging (the ``press-2d`` scene, 3 ms, friction 0.2) with no closed-form
   answer. Error: the RMS of the upper die's travel against time, relative to the RMS travel of the
   reference, a baseline run at a finer spacing than any in the study.
 
-For each case a baseline (float32, Wendland C2, the case's artificial viscosity and stress, skin 0.3 dx)
-runs at every spacing of its ladder; then one factor at a time changes: float64, the cubic spline kernel,
+For each case a baseline (float32, Wendland C2, the case's artificial viscosity and stress, skin 0.3 dx, and
+for upsetting the scenes' die ghosts and density diffusion) runs at every spacing of its ladder; then one
+factor at a time changes, each at the spacings ``Case.variants`` lists: float64, the cubic spline kernel,
 artificial viscosity switched off, artificial stress toggled (on for the forging cases, off for the plate,
-which has it on by default), and the neighbour-list skin (0.1 dx and 1.0 dx). The skin changes how often the
-list is rebuilt and how many candidate pairs each step visits; it does not change what is computed, so its
-error must equal the baseline's to round-off.
+which has it on by default), for upsetting the plain discretisation (no die ghosts, no density diffusion),
+and for upsetting-2d the neighbour-list skin (0.1 dx and 1.0 dx). The skin changes how often the list is
+rebuilt and how many candidate pairs each step visits, not what is computed.
 
 Wall time is the timed run alone: each setting first runs one chunk of the same shape to compile, then the
-whole run is timed (``RunResult.wall_time_s``), and the compile time is reported apart. The convergence
-order is the least-squares slope of log(error) against log(dx) over each setting's ladder. Float64 runs in
-a separate process (``--x64``), since ``jax_enable_x64`` must be set before any array is made.
+whole run is timed (``RunResult.wall_time_s``, with the process CPU time beside it), and the compile time is
+reported apart. The convergence order is the least-squares slope of log(error) against log(dx) over each
+setting's ladder. Float64 runs in a separate process (``--x64``), since ``jax_enable_x64`` must be set before
+any array is made.
 
 Writes ``experiments/results/convergence.json`` and ``convergence.png`` (error against wall time per case,
 with the Pareto front: the runs no other run beats on both error and wall time)::
 
     nice -n 10 python experiments/convergence.py                      # the full study
-    python experiments/convergence.py --quick                         # smoke: upsetting-2d, three coarse runs
+    python experiments/convergence.py --quick                         # smoke: upsetting-2d to 11 %, three runs
     python experiments/convergence.py --cases plate press-2d --merge  # rerun a selection into the results
 
-Findings of the full run (README, "Accuracy against cost"): at fixed ``h/dx`` the upsetting force error does
-not fall with resolution (order -0.24 in 2D, -0.28 in 3D). It is not float32 round-off (float64 agrees to 0.05
-points) nor the neighbour list (every skin agrees). In 3D the force is 2.6-2.8 % low at every spacing and
-6.9 % low at ``h = 1.5 dx``, so it is not the bulk lattice moment either (0.979 at 1.3 dx, 1.0006 at 1.5 dx).
-In 2D the force falls below the reference late in the stroke, more at finer spacing, while the gap spread
-grows alike at every spacing. At 40 cells and 10 m/s the drop doubles, so it grows as the artificial-viscosity
-stress shrinks (finer h, lower speed, alpha = 0): a mode that viscosity damps. Neither cause is confirmed. The plate's period converges at order 0.68 (a
-first-order extrapolation gives +11 % over thin-plate theory); press-2d's die travel at order 1.5 against its
-50-cell run.
+Findings (README, "Accuracy against cost"): in plane strain the 5-20 % error converges at order 1.6 from 10 to
+20 cells (0.79, 0.39, 0.26 %), but from 20 cells on diagonal bands form, earlier the finer the spacing (from
+about 18 % reduction at 20 cells, 14 % at 30), so the 5-40 % error does not converge (1.3 % at 10 and 15
+cells, 12 % at 20, 26 % at 30). The cylinder's force is 4-4.5 % low over 5-20 % at 6-10 cells (order 0.2),
+not explained. Without ghosts and diffusion the errors are 2-15 times larger, except plane strain over
+5-40 % at 20 cells, where the bands make the baseline worse (12 % against 9 %).
 """
 
 from __future__ import annotations
@@ -79,96 +77,108 @@ class Setting:
     viscosity: bool | None = None
     stress: bool | None = None
     skin: float = 0.3  # in units of dx
+    scene: tuple[tuple[str, object], ...] = ()  # scene parameters the setting overrides
 
 
 @dataclasses.dataclass(frozen=True)
 class Case:
-    """A convergence case: ``scene`` with ``overrides``, the spacing ladders by number of cells ``n`` across
-    ``size`` (``dx = size / n``), and the case's defaults for artificial viscosity and stress."""
+    """A convergence case: ``scene`` with ``overrides``, the baseline's spacing ladder by number of cells ``n``
+    across ``size`` (``dx = size / n``), the other settings it runs with each one's ladder, the case's defaults
+    for artificial viscosity and stress, and for upsetting the window of height reduction the error is taken
+    over."""
 
     name: str
     scene: str
     size: float
     ladder: tuple[int, ...]  # the baseline's resolutions
-    variant_ladder: tuple[int, ...]  # float64, kernel, viscosity, stress
-    skin_ladder: tuple[int, ...]
+    variants: dict  # setting name -> its resolutions
     overrides: dict
     viscosity: bool
     stress: bool
+    window: tuple[float, float] | None = (0.05, 0.40)  # the error's window of height reduction (upsetting)
     reference_n: int | None = None  # a finer baseline run that is the reference (no analytic answer)
+    quick: dict = dataclasses.field(default_factory=dict)  # overrides of the --quick smoke run
 
 
-CASES = {
-    "upsetting-2d": Case(
-        "upsetting-2d",
-        "upsetting-2d",
-        0.2,
-        (10, 20, 30, 40),
-        (10, 30),
-        (30,),
-        {
-            "reduction": 0.21,
-            "speed": 20.0,
-            "alpha": 0.5,
-            "h_factor": 1.5,
-            "die_ghosts": False,
-            "density_diffusion": False,
-        },
-        viscosity=True,
-        stress=False,
-    ),
-    "upsetting-3d": Case(
-        "upsetting-3d",
-        "upsetting-3d",
-        0.12,
-        (6, 8, 10, 12),
-        (6, 10),
-        (),
-        {
-            "reduction": 0.21,
-            "speed": 20.0,
-            "alpha": 0.5,
-            "h_factor": 1.3,
-            "die_ghosts": False,
-            "density_diffusion": False,
-        },
-        viscosity=True,
-        stress=False,
-    ),
-    "plate": Case(
-        "plate",
-        "oscillating-plate",
-        0.02,
-        (4, 6, 8),
-        (4, 6),
-        (),
-        {"periods": 0.8, "gradient_correction": False},
-        viscosity=True,
-        stress=True,
-    ),
-    "press-2d": Case(
-        "press-2d",
-        "press-2d",
-        0.1,
-        (10, 15, 20, 30),
-        (10, 30),
-        (),
-        {"duration": 3e-3},
-        viscosity=True,
-        stress=False,
-        reference_n=50,
-    ),
-}
-
+PLAIN = "plain (no ghosts, no diffusion)"
 SETTINGS = (
     Setting("baseline"),
     Setting("float64", x64=True),
     Setting("cubic spline", kernel="cubic_spline"),
     Setting("no viscosity", viscosity=False),
     Setting("stress toggled"),  # resolved per case by ``setting_terms``
+    Setting(PLAIN, scene=(("die_ghosts", False), ("density_diffusion", False))),
     Setting("skin 0.1 dx", skin=0.1),
     Setting("skin 1.0 dx", skin=1.0),
 )
+BY_NAME = {s.name: s for s in SETTINGS}
+FACTORS = ("float64", "cubic spline", "no viscosity", "stress toggled")
+
+# The upsetting cases run what the scenes and tests/test_upsetting.py run: die ghosts and density diffusion
+# on, 10 m/s, alpha 0.5, to 41 % reduction (the die stops there and the force collapses, so the window ends
+# at 40 %). Every setting and spacing is a program of its own (a minute or more to compile under load), so
+# the factors that did not move the error in the plain study (float64, artificial stress, the skin) run at
+# one spacing, to fit about 40 min on the shared 2-core CPU.
+UPSETTING = {"reduction": 0.41, "speed": 10.0, "alpha": 0.5, "die_ghosts": True, "density_diffusion": True}
+
+CASES = {
+    "upsetting-2d": Case(
+        "upsetting-2d",
+        "upsetting-2d",
+        0.2,
+        (10, 15, 20, 30),
+        {
+            PLAIN: (10, 20),
+            "cubic spline": (10, 20),
+            "no viscosity": (10, 20),
+            "float64": (20,),
+            "stress toggled": (20,),
+            "skin 0.1 dx": (15,),
+            "skin 1.0 dx": (15,),
+        },
+        dict(UPSETTING, h_factor=1.5),
+        viscosity=True,
+        stress=False,
+        quick={"reduction": 0.11},
+    ),
+    "upsetting-3d": Case(
+        "upsetting-3d",
+        "upsetting-3d",
+        0.12,
+        (6, 8, 10),
+        {PLAIN: (6, 8), "cubic spline": (6, 8), "no viscosity": (6,), "float64": (6,), "stress toggled": (6,)},
+        dict(UPSETTING, h_factor=1.3),
+        viscosity=True,
+        stress=False,
+        quick={"reduction": 0.11},
+    ),
+    # The plate and press-2d rows come from the run on the engine of commit b603cc7 (plain discretisation);
+    # the plate scene now uses the corrected velocity gradient by default, which this case pins off.
+    "plate": Case(
+        "plate",
+        "oscillating-plate",
+        0.02,
+        (4, 6, 8),
+        dict.fromkeys(FACTORS, (4, 6)),
+        {"periods": 0.8, "gradient_correction": False},
+        viscosity=True,
+        stress=True,
+        window=None,
+    ),
+    "press-2d": Case(
+        "press-2d",
+        "press-2d",
+        0.1,
+        (10, 15, 20, 30),
+        dict.fromkeys(FACTORS, (10, 30)),
+        {"duration": 3e-3},
+        viscosity=True,
+        stress=False,
+        window=None,
+        reference_n=50,
+    ),
+}
+
 TARGETS = (0.10, 0.05, 0.02, 0.01)
 N_CHUNKS = 4
 
@@ -191,19 +201,19 @@ def plan(case: Case, quick: bool) -> list[tuple[Setting, int]]:
     if quick:
         return [(SETTINGS[0], n) for n in case.ladder[:2]] + [(SETTINGS[1], case.ladder[0])]
     runs = [(SETTINGS[0], n) for n in case.ladder]
-    for s in SETTINGS[1:]:
-        ladder = case.skin_ladder if s.name.startswith("skin") else case.variant_ladder
-        runs += [(s, n) for n in ladder]
+    for name, ladder in case.variants.items():
+        runs += [(BY_NAME[name], n) for n in ladder]
     if case.reference_n is not None:
         runs.append((SETTINGS[0], case.reference_n))
     return runs
 
 
-def build(case: Case, setting: Setting, n: int):
+def build(case: Case, setting: Setting, n: int, quick: bool = False):
     import jaxforge as jf
 
     dx = case.size / n
-    overrides = dict(case.overrides, dx=dx, kernel=setting.kernel)
+    overrides = dict(case.overrides, **(case.quick if quick else {}), **dict(setting.scene))
+    overrides.update(dx=dx, kernel=setting.kernel)
     s = jf.build_scene(case.scene, **overrides)
     viscosity, stress = setting_terms(case, setting)
     config = s.config.replace(artificial_viscosity=viscosity, artificial_stress=stress, skin=setting.skin * dx)
@@ -233,7 +243,41 @@ def rms(a) -> float:
     return float(np.sqrt(np.mean(np.square(a))))
 
 
-def measure_upsetting(setup, r) -> dict:
+WINDOWS = ((0.05, 0.20), (0.05, 0.40))  # reported for every upsetting run beside the case's window
+
+
+def force_errors(red, force, ref, window: tuple[float, float]) -> dict:
+    """The relative force error ``force / ref - 1`` against height reduction ``red`` (arrays over the saved
+    steps): ``error``, its RMS over ``window``; for each window of :data:`WINDOWS` the RMS, largest absolute
+    and mean error (``err_5_20``, ``max_err_5_20``, ``mean_err_5_20``, ...), NaN where the run did not reach
+    the window's end; and the mean error per 2 % of reduction up to the end of ``window``.
+
+    The die stops at the end of its stroke and the force collapses, so the last 1 % of reduction before the
+    stop is left out of every window (the quick run, which stops short of ``window``, is measured so)."""
+    red, force, ref = (np.asarray(a, float) for a in (red, force, ref))
+    end = float(red.max()) - 0.01
+    out = {"max_reduction": float(red.max())}
+    for lo, hi in dict.fromkeys((window, *WINDOWS)):
+        sel = (red >= lo) & (red <= min(hi, end))
+        rel = force[sel] / ref[sel] - 1.0
+        reached = bool(sel.any()) and end >= hi - 1e-4  # float32 reductions end at 0.40999999
+        tag = f"{lo * 100:.0f}_{hi * 100:.0f}"
+        out[f"err_{tag}"] = rms(rel) if reached else float("nan")
+        out[f"max_err_{tag}"] = float(np.max(np.abs(rel))) if reached else float("nan")
+        out[f"mean_err_{tag}"] = float(np.mean(rel)) if reached else float("nan")
+        if (lo, hi) == window:
+            # The quick run stops short of the window's end: its error is over the part it reached.
+            out["error"] = rms(rel) if sel.any() else float("nan")
+    bins = np.round(np.arange(0.0, window[1] + 1e-9, 0.02), 2)
+    out["mean_err_by_reduction"] = {
+        f"{lo:.2f}": float(np.mean(force[sel] / ref[sel] - 1.0))
+        for lo, hi in zip(bins[:-1], bins[1:])
+        if (sel := (red >= lo) & (red < hi) & (red <= end) & (ref > 0)).any()
+    }
+    return out
+
+
+def measure_upsetting(setup, r, window: tuple[float, float]) -> dict:
     import jaxforge as jf
     from jaxforge.scenes.upsetting import axisymmetric_force, plane_strain_force
 
@@ -246,28 +290,9 @@ def measure_upsetting(setup, r) -> dict:
         ref = plane_strain_force(mat, info["width_lattice"], info["height"], stroke, elastic=True)
     else:
         ref = axisymmetric_force(mat, info["width_lattice"], info["height"], stroke)
-    red = stroke / info["height"]
-    win = (red >= 0.05) & (red <= 0.20)
-    full = red <= 0.20
-    rel = force[win] / ref[win] - 1.0
-    early = (red >= 0.05) & (red <= 0.15)
-    bins = np.arange(0.0, 0.2001, 0.02)
-    by_reduction = {
-        f"{lo:.2f}": float(np.mean(force[sel] / ref[sel] - 1.0))
-        for lo, hi in zip(bins[:-1], bins[1:])
-        if (sel := (red >= lo) & (red < hi) & (ref > 0)).any()
-    }
-    out = {
-        "error": rms(rel),
-        "err_5_15": rms(force[early] / ref[early] - 1.0),
-        "mean_err_by_reduction": by_reduction,
-        "max_err_5_20": float(np.max(np.abs(rel))),
-        "mean_err_5_20": float(np.mean(rel)),
-        "err_0_20": rms(force[full] - ref[full]) / rms(ref[full]),
-        "max_reduction": float(red.max()),
-    }
+    out = force_errors(stroke / info["height"], force, ref, window)
     if dim == 2:
-        out["gap_spread_by_reduction"] = gap_spread(setup, tr, bins)
+        out["gap_spread_by_reduction"] = gap_spread(setup, tr, np.round(np.arange(0.0, window[1] + 1e-9, 0.02), 2))
     return out
 
 
@@ -318,10 +343,10 @@ MEASURE = {"upsetting-2d": measure_upsetting, "upsetting-3d": measure_upsetting,
 MEASURE["press-2d"] = measure_press
 
 
-def run_one(case: Case, setting: Setting, n: int) -> dict:
+def run_one(case: Case, setting: Setting, n: int, quick: bool = False) -> dict:
     import jax
 
-    setup, dx = build(case, setting, n)
+    setup, dx = build(case, setting, n, quick)
     viscosity, stress = setting_terms(case, setting)
     row = {
         "case": case.name,
@@ -333,6 +358,9 @@ def run_one(case: Case, setting: Setting, n: int) -> dict:
         "artificial_viscosity": viscosity,
         "artificial_stress": stress,
         "skin_dx": setting.skin,
+        "die_ghosts": setup.config.die_ghosts,
+        "density_diffusion": setup.config.density_diffusion,
+        "gradient_correction": setup.config.gradient_correction,
         "particles": int(setup.state.x.shape[0]),
         "reference": False,
     }
@@ -353,10 +381,12 @@ def run_one(case: Case, setting: Setting, n: int) -> dict:
         particle_steps_per_s=n_steps * row["particles"] / r.wall_time_s,
         max_penetration_dx=float(r.state.diag.max_penetration) / dx,
     )
-    row.update(MEASURE[case.name](setup, r))
+    measure = MEASURE[case.name]
+    row.update(measure(setup, r, case.window) if case.window else measure(setup, r))
     print(
         f"  {case.name:13s} {row['setting']:20s} n={n:3d} N={row['particles']:5d} steps={n_steps:6d} "
-        f"error={row.get('error', float('nan')):.4g} wall={r.wall_time_s:6.2f} s compile={compile_s:5.1f} s "
+        f"error={row.get('error', float('nan')):.4g} (5-20 %: {row.get('err_5_20', float('nan')):.4g}) "
+        f"wall={r.wall_time_s:6.2f} s compile={compile_s:5.1f} s "
         f"realloc={r.n_reallocations}",
         flush=True,
     )
@@ -368,7 +398,7 @@ def run_rows(cases: list[Case], quick: bool, x64: bool) -> list[dict]:
     for case in cases:
         for setting, n in plan(case, quick):
             if setting.x64 == x64:
-                rows.append(run_one(case, setting, n))
+                rows.append(run_one(case, setting, n, quick))
     return rows
 
 
@@ -429,32 +459,47 @@ def case_order(rows: list[dict]) -> list[str]:
 
 
 def summarise(rows: list[dict]) -> dict:
-    """Per case: the convergence order of each setting, the Pareto front, and the cheapest run per target."""
+    """Per case: the convergence order of each setting, the Pareto front, and the cheapest run per target, of
+    ``error``; for upsetting also the orders and cheapest runs of the 5-20 % error (``err_5_20``)."""
     out = {}
     for case in case_order(rows):
         done = [r for r in rows if r["case"] == case and "error" in r and not r["reference"]]
-        orders = {}
-        for setting in dict.fromkeys(r["setting"] for r in done):
-            pts = [(r["dx"], r["error"]) for r in done if r["setting"] == setting]
-            orders[setting] = {"order": convergence_order(pts), "points": len(pts)}
         front = pareto_front([(r["wall_s"], r["error"]) for r in done])
-        picks = {}
-        for target in TARGETS:
-            ok = [r for r in done if r["error"] <= target]
-            if ok:
-                best = min(ok, key=lambda r: r["wall_s"])
-                picks[f"{target:g}"] = {k: best[k] for k in ("setting", "n", "dx", "particles", "error", "wall_s")}
-        base = sorted((r for r in done if r["setting"] == "baseline" and "period" in r), key=lambda r: r["dx"])
-        extrapolated = extrapolate([(r["dx"], r["period"]) for r in base]) if len(base) >= 2 else None
         out[case] = {
-            "orders": orders,
+            "orders": orders_of(done, "error"),
             "pareto": [{k: done[i][k] for k in ("setting", "n", "error", "wall_s")} for i in front],
-            "cheapest_for_error": picks,
+            "cheapest_for_error": cheapest(done, "error"),
         }
-        if extrapolated is not None:
+        if any("err_5_20" in r for r in done) and CASES[case].window != WINDOWS[0]:
+            out[case]["orders_err_5_20"] = orders_of(done, "err_5_20")
+            out[case]["cheapest_for_err_5_20"] = cheapest(done, "err_5_20")
+        base = sorted((r for r in done if r["setting"] == "baseline" and "period" in r), key=lambda r: r["dx"])
+        if len(base) >= 2:
+            extrapolated = extrapolate([(r["dx"], r["period"]) for r in base])
             extrapolated["relative_to_reference"] = extrapolated["value"] / base[0]["period_theory"] - 1.0
             out[case]["extrapolated"] = extrapolated
     return out
+
+
+def orders_of(done: list[dict], key: str) -> dict:
+    """The convergence order of ``key`` for each setting of ``done``."""
+    orders = {}
+    for setting in dict.fromkeys(r["setting"] for r in done):
+        pts = [(r["dx"], r.get(key, float("nan"))) for r in done if r["setting"] == setting]
+        orders[setting] = {"order": convergence_order(pts), "points": len(pts)}
+    return orders
+
+
+def cheapest(done: list[dict], key: str) -> dict:
+    """For each error target, the run of least wall time whose ``key`` is within it."""
+    picks = {}
+    for target in TARGETS:
+        ok = [r for r in done if r.get(key, float("nan")) <= target]
+        if ok:
+            best = min(ok, key=lambda r: r["wall_s"])
+            picks[f"{target:g}"] = {k: best[k] for k in ("setting", "n", "dx", "particles", "wall_s")}
+            picks[f"{target:g}"][key] = best[key]
+    return picks
 
 
 def plot(rows: list[dict], path: pathlib.Path) -> None:
@@ -462,6 +507,7 @@ def plot(rows: list[dict], path: pathlib.Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     cases = case_order(rows)
     cols = min(len(cases), 2)
@@ -489,7 +535,10 @@ def plot(rows: list[dict], path: pathlib.Path) -> None:
             label="Pareto front",
             drawstyle="steps-post",
         )
-        ax.set(xlabel="wall time of the run [s] (compile apart)", ylabel="relative error", title=case)
+        window = CASES[case].window
+        ylabel = f"RMS force error, {window[0]:.0%}-{window[1]:.0%} reduction" if window else "relative error"
+        ax.set(xlabel="wall time of the run [s] (compile apart)", ylabel=ylabel, title=case)
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle("Error against wall time (2-core CPU, shared: wall times are noisy)", fontsize=10)
@@ -590,21 +639,24 @@ def main(argv=None):
     press_errors(rows)
     summary = summarise(rows)
 
-    print("\ncase          setting              order  points")
+    print("\ncase          setting                          error     order  points")
     for case, s in summary.items():
-        for setting, o in s["orders"].items():
-            order = "  -  " if o["order"] is None else f"{o['order']:5.2f}"
-            print(f"{case:13s} {setting:20s} {order}  {o['points']}")
+        for key in ("orders", "orders_err_5_20"):
+            for setting, o in s.get(key, {}).items():
+                order = "  -  " if o["order"] is None else f"{o['order']:5.2f}"
+                label = "error" if key == "orders" else "err_5_20"
+                print(f"{case:13s} {setting:32s} {label:9s} {order}  {o['points']}")
         if "extrapolated" in s:
             e = s["extrapolated"]
             print(f"{case:13s} baseline extrapolated to dx -> 0 at order {e['assumed_order']:g}: {e['value']:.4g}")
     print("\ncheapest run reaching each error:")
     for case, s in summary.items():
-        for target, p in s["cheapest_for_error"].items():
-            print(
-                f"  {case:13s} <= {float(target):4.0%}: {p['setting']:20s} n={p['n']:3d} "
-                f"error={p['error']:.3g} wall={p['wall_s']:.2f} s"
-            )
+        for key in ("error", "err_5_20"):
+            for target, p in s.get(f"cheapest_for_{key}", {}).items():
+                print(
+                    f"  {case:13s} {key:8s} <= {float(target):4.0%}: {p['setting']:32s} n={p['n']:3d} "
+                    f"{p[key]:.3g} wall={p['wall_s']:.2f} s"
+                )
     print(f"\ntotal {total:.0f} s (1-min load average at start {load0:.1f}, at end {os.getloadavg()[0]:.1f})")
 
     result = {

@@ -70,3 +70,50 @@ def test_first_order_extrapolation():
     assert cv.extrapolate(pts)["value"] == pytest.approx(0.2541, rel=1e-9)
     pts = [(d, 0.2541 + 3.0 * d**2) for d in (0.005, 0.0033, 0.0025)]
     assert cv.extrapolate(pts, order=2.0)["value"] == pytest.approx(0.2541, rel=1e-9)
+
+
+def test_force_errors_windows_and_the_stop():
+    # A force 1 % high at 20 % reduction and 2 % high at 40 % that collapses once the die stops at 41 %.
+    red = np.linspace(0.0, 0.41, 4101)
+    ref = 1.0 + red
+    rel = np.where(red <= 0.20, 0.01, 0.02)
+    force = np.where(red < 0.41, ref * (1.0 + rel), 0.0)
+    e = cv.force_errors(red, force, ref, (0.05, 0.40))
+    assert e["err_5_20"] == pytest.approx(0.01, rel=1e-9)
+    assert e["max_err_5_40"] == pytest.approx(0.02, rel=1e-9)  # the collapse at the stop is left out
+    assert e["error"] == e["err_5_40"]
+    n20, n40 = np.sum((red >= 0.05) & (red <= 0.20)), np.sum((red >= 0.05) & (red <= 0.40))
+    assert e["err_5_40"] == pytest.approx(np.sqrt((n20 * 1e-4 + (n40 - n20) * 4e-4) / n40), rel=1e-9)
+    assert e["mean_err_by_reduction"]["0.30"] == pytest.approx(0.02, rel=1e-9)
+    assert "0.40" not in e["mean_err_by_reduction"]
+    # A float32 run's reduction ends at 0.40999999: its 5-40 % window is still reached.
+    e32 = cv.force_errors(red.astype(np.float32), force, ref, (0.05, 0.40))
+    assert e32["max_err_5_40"] == pytest.approx(0.02, rel=1e-6)
+
+
+def test_force_errors_of_a_run_that_stops_short():
+    # The quick run stops at 11 %: its error is over 5-10 %, and the 5-20 % and 5-40 % windows are not reached.
+    red = np.linspace(0.0, 0.11, 1101)
+    e = cv.force_errors(red, 1.03 * (1.0 + red), 1.0 + red, (0.05, 0.40))
+    assert e["error"] == pytest.approx(0.03, rel=1e-9)
+    assert np.isnan(e["err_5_20"]) and np.isnan(e["max_err_5_40"])
+
+
+def test_plan_runs_each_variant_of_a_case_once():
+    case = cv.CASES["upsetting-2d"]
+    runs = [(s.name, n) for s, n in cv.plan(case, quick=False)]
+    assert len(runs) == len(set(runs))
+    assert [n for s, n in runs if s == "baseline"] == list(case.ladder)
+    for name, ladder in case.variants.items():
+        assert [n for s, n in runs if s == name] == list(ladder)
+    assert cv.PLAIN in case.variants
+    assert cv.PLAIN not in {s for s, _ in cv.plan(cv.CASES["plate"], quick=False)}
+
+
+def test_upsetting_settings_reach_the_scene():
+    case = cv.CASES["upsetting-2d"]
+    base, dx = cv.build(case, cv.BY_NAME["baseline"], 10)
+    plain, _ = cv.build(case, cv.BY_NAME[cv.PLAIN], 10)
+    assert base.config.die_ghosts and base.config.density_diffusion and dx == pytest.approx(0.02)
+    assert not plain.config.die_ghosts and not plain.config.density_diffusion
+    assert base.n_steps == plain.n_steps and float(base.params.alpha) == 0.5
