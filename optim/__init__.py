@@ -4,7 +4,8 @@
   constant force or force-schedule knots bounded by a press capacity, blank width and height) with bounds,
   normalised coordinates for optax, and their map onto a scene's ``(Params, State)``.
 * :class:`Problem` and :func:`minimize` (:mod:`optim.problem`): an objective of a rollout as a jitted,
-  differentiable function of the normalised coordinates, and the optax loop with progress and error checks.
+  differentiable function of the normalised coordinates, the optax loop with progress and error checks, and
+  :func:`least_feasible`, a bracketed Newton search for the smallest size or flat force meeting a constraint.
 * :mod:`optim.objectives`: force-stroke misfit, peak force, press work, closure shortfall, plastic-strain
   spread (the fill and flash outcomes are :mod:`jaxforge.outcomes`).
 * Scripts: ``python -m optim.calibrate``, ``python -m optim.blank_size``, ``python -m optim.force_schedule``.
@@ -22,7 +23,17 @@ Example::
 
 from optim import objectives
 from optim.params import KNOWN, Bound, ParameterSpace, affine_blank
-from optim.problem import NonFiniteGradient, OptimResult, Outcome, Problem, lbfgsb, minimize, to_host
+from optim.problem import (
+    BoundaryResult,
+    NonFiniteGradient,
+    OptimResult,
+    Outcome,
+    Problem,
+    lbfgsb,
+    least_feasible,
+    minimize,
+    to_host,
+)
 
 __all__ = [
     "objectives",
@@ -36,5 +47,7 @@ __all__ = [
     "Problem",
     "minimize",
     "lbfgsb",
+    "least_feasible",
+    "BoundaryResult",
     "to_host",
 ]

@@ -2,17 +2,25 @@
 
 The blank's height is the parameter (its width stays the scene's): the lattice is stretched affinely by the
 scene's :func:`~jaxforge.scenes.impression_die.scaled_blank` with a fixed particle count, so every height runs
-the same compiled program and has a gradient. The loss is
+the same compiled program and has a gradient.
 
-    height / height0 + penalty * (max(0, target - fill)^2 + flash^2)
+The smallest filling blank lies on the boundary of the constraint ``smooth fill >= target`` (the smooth fill
+fraction of the closed cavity of :mod:`jaxforge.outcomes` at the end of the run, which grows with the
+height), so the default method (``--method newton``) solves ``target - fill(height) = 0`` by
+:func:`optim.problem.least_feasible`: Newton steps on the reverse-mode derivative of the fill, inside a
+bracket of an under-filling and a filling height, bisecting where a Newton step leaves the bracket. It has
+converged when that bracket is at most ``--htol`` wide (default 1 mm, dx/40 at the coarse size); the answer
+is the bracket's filling end. The flash constraint (smooth flash mass fraction <= ``--flash-tol``) is checked
+at the answer, not solved for: flash grows with the height, so it can only bound the answer from above.
 
-with the smooth fill fraction of the closed cavity and the smooth flash mass fraction of
-:mod:`jaxforge.outcomes` at the end of the run; Adam minimises it on the normalised height, its step decaying
-(cosine) from ``--lr`` to zero over the iterations.
+``--method adam`` runs the earlier penalty formulation instead, ``height / height0 + penalty * (max(0, target
+- fill)^2 + flash^2)`` minimised by Adam with a cosine-decayed step from ``--lr``; it stops when the height
+has changed by less than ``--htol`` for three iterations, and otherwise reports "not converged".
 
 The answer is checked against a brute-force sweep of heights (step ``dx / 4``): the smallest swept height
-whose smooth fill reaches the target without flash must lie within one particle spacing of the optimum. The
-hard (0/1) fill and flash of each swept run are reported beside the smooth ones.
+whose smooth fill reaches the target without flash must lie within one particle spacing of the answer; the
+height where the swept fill crosses the target (linear interpolation) is reported beside it. The hard (0/1)
+fill and flash of each swept run are reported beside the smooth ones.
 
 ``--quick`` runs the coarse size (dx = 0.04 m, real moduli, the scene's mass scaling: 140 particles, 7060
 steps to 0.05 s) at the press capacity 8e5 N, which closes the die over a blank of the cavity's area; with
@@ -37,12 +45,13 @@ from jaxforge import outcomes
 from jaxforge.scenes.impression_die import scaled_blank
 from optim.common import IMPRESSION_SIZES, RESULTS, impression_setup, write_json
 from optim.params import ParameterSpace
-from optim.problem import Problem, minimize, to_host
+from optim.problem import Problem, least_feasible, minimize, to_host
 
 
-def blank_problem(setup, *, lo: float, hi: float, target: float, penalty: float) -> tuple[Problem, Problem]:
-    """``(loss problem, outcome problem)`` for the blank height in ``[lo, hi]`` [m]; the second returns
-    ``[smooth fill, smooth flash]`` and shares the parameter space."""
+def blank_problem(setup, *, lo: float, hi: float, target: float, penalty: float) -> tuple[Problem, Problem, Problem]:
+    """``(constraint, penalty loss, outcomes)`` problems of the blank height in ``[lo, hi]`` [m], sharing one
+    parameter space: the constraint is ``target - smooth fill`` (met where <= 0), the loss that of
+    ``--method adam``, and the outcomes ``[smooth fill, smooth flash]``."""
     space = ParameterSpace(setup, {"blank_height": (lo, hi)}, blank_fn=scaled_blank)
     h0 = float(setup.info["blank_height"])
     samples = outcomes.cavity_samples(setup)
@@ -52,12 +61,25 @@ def blank_problem(setup, *, lo: float, hi: float, target: float, penalty: float)
         flash = outcomes.flash_mass_fraction(setup, out.state.x, out.state.mass, smooth=True)
         return jnp.stack([fill, flash])
 
+    def deficit(out):
+        return target - measures(out)[0]
+
     def loss(out):
         fill, flash = measures(out)
         return out.values["blank_height"] / h0 + penalty * (jnp.maximum(target - fill, 0.0) ** 2 + flash**2)
 
     # The rollout's per-step checkpoint alone keeps the stored states small at the scripts' sizes.
-    return Problem(space, loss, checkpoint=False), Problem(space, measures, checkpoint=False)
+    return tuple(Problem(space, fn, checkpoint=False) for fn in (deficit, loss, measures))
+
+
+def crossing(sweep: list, target: float):
+    """Height where the swept smooth fill first reaches ``target``, linearly interpolated between the last
+    under-filling and the first filling swept height; ``None`` without such a pair."""
+    for r0, r1 in zip(sweep, sweep[1:]):
+        if r0["fill_smooth"] < target <= r1["fill_smooth"]:
+            w = (target - r0["fill_smooth"]) / (r1["fill_smooth"] - r0["fill_smooth"])
+            return r0["blank_height"] + w * (r1["blank_height"] - r0["blank_height"])
+    return None
 
 
 def main(argv=None):
@@ -72,27 +94,60 @@ def main(argv=None):
     ap.add_argument("--sweep-step", type=float, default=None, help="sweep step [m] (default dx/4)")
     ap.add_argument("--target", type=float, default=0.98, help="smooth fill fraction that counts as filled")
     ap.add_argument("--flash-tol", type=float, default=0.01, help="smooth flash mass fraction that counts as none")
-    ap.add_argument("--penalty", type=float, default=1000.0)
-    ap.add_argument("--iters", type=int, default=None)
-    ap.add_argument("--lr", type=float, default=0.15, help="initial Adam step in normalised units (cosine decay)")
+    ap.add_argument("--method", choices=("newton", "adam"), default="newton", help="constraint solve or penalty Adam")
+    ap.add_argument("--htol", type=float, default=1e-3, help="height tolerance of the stopping test [m]")
+    ap.add_argument("--max-step", type=float, default=0.5, help="longest Newton step before bracketing (normalised)")
+    ap.add_argument("--penalty", type=float, default=1000.0, help="fill and flash penalty weight (--method adam)")
+    ap.add_argument("--iters", type=int, default=None, help="most evaluations (default 12; adam: 8 quick, else 30)")
+    ap.add_argument("--lr", type=float, default=0.15, help="initial Adam step, normalised units (cosine decay)")
     ap.add_argument("--out", default=RESULTS)
     a = ap.parse_args(argv)
     size = a.size or ("coarse" if a.quick else "full")
-    n_iter = a.iters or (8 if a.quick else 30)
+    n_iter = a.iters or (12 if a.method == "newton" else 8 if a.quick else 30)
     scale = np.sqrt(max(a.hi, 0.40) / 0.40)
     setup = impression_setup(size, force=a.force, end_time=a.end_time, cutoff_scale=float(scale) * 1.001)
     dx = float(setup.info["dx"])
-    loss_problem, measure_problem = blank_problem(setup, lo=a.lo, hi=a.hi, target=a.target, penalty=a.penalty)
+    deficit_problem, loss_problem, measure_problem = blank_problem(
+        setup, lo=a.lo, hi=a.hi, target=a.target, penalty=a.penalty
+    )
     start = {"blank_height": a.start}
     loss_problem.space.check(start)
+    if not a.htol > 0:
+        raise ValueError(f"--htol={a.htol} must be > 0")
+    utol = a.htol / (a.hi - a.lo)
     print(
         f"impression-die-2d ({size}): dx={dx} m, {setup.state.x.shape[0]} particles, {setup.n_steps} steps, "
         f"force {a.force:.3g} N, blank width {setup.info['blank_width']} m"
     )
 
-    res = minimize(loss_problem, start, optimizer=optax.adam(optax.cosine_decay_schedule(a.lr, n_iter)), n_iter=n_iter)
-    h_opt = res.values["blank_height"]
-    print(f"optimum: blank height {h_opt:.4f} m after {res.n_iter} iterations ({res.wall_time_s:.1f} s)")
+    if a.method == "newton":
+        res = least_feasible(deficit_problem, start, tol=utol, max_evals=n_iter, max_step=a.max_step)
+        criterion = f"{res.criterion}, i.e. {a.htol:g} m of height" if res.converged else res.criterion
+        bracket = [None if u is None else a.lo + u * (a.hi - a.lo) for u in res.bracket]
+    else:
+        optimizer = optax.adam(optax.cosine_decay_schedule(a.lr, n_iter))
+        res = minimize(loss_problem, start, optimizer=optimizer, n_iter=n_iter, tol=utol, patience=3)
+        criterion = (
+            f"height changed by less than {a.htol:g} m for 3 iterations"
+            if res.converged
+            else f"not converged: {n_iter} iterations"
+        )
+        bracket = None
+    h_opt = None if res.values is None else res.values["blank_height"]
+    if res.converged:
+        print(f"converged in {res.n_iter} iterations ({criterion}; {res.wall_time_s:.1f} s)")
+    else:
+        print(f"not converged after {res.n_iter} iterations ({criterion}; {res.wall_time_s:.1f} s)")
+    answer = None
+    if h_opt is not None:
+        fill_a, flash_a = (float(v) for v in measure_problem.value(measure_problem.z({"blank_height": h_opt})))
+        answer = {
+            "blank_height": h_opt,
+            "fill_smooth": fill_a,
+            "flash_smooth": flash_a,
+            "no_flash": flash_a <= a.flash_tol,
+        }
+        print(f"answer: blank height {h_opt:.4f} m, smooth fill {fill_a:.4f}, smooth flash {flash_a:.3g}")
 
     sweep = []
     step = a.sweep_step or dx / 4
@@ -115,11 +170,33 @@ def main(argv=None):
         )
     ok = [r["blank_height"] for r in sweep if r["fill_smooth"] >= a.target and r["flash_smooth"] <= a.flash_tol]
     h_sweep = min(ok) if ok else None
-    agree = h_sweep is not None and abs(h_opt - h_sweep) <= dx
+    h_cross = crossing(sweep, a.target)
+    agree = h_sweep is not None and h_opt is not None and abs(h_opt - h_sweep) <= dx
     print(
-        f"sweep: smallest filling blank without flash {h_sweep} m; optimiser {h_opt:.4f} m; "
-        f"within one spacing ({dx} m): {agree}"
+        f"sweep: smallest filling blank without flash {h_sweep} m, fill crosses {a.target} at {h_cross} m; "
+        f"answer {h_opt} m; within one spacing ({dx} m) of the sweep: {agree}"
     )
+    slopes = None
+    if a.method == "newton":
+        # The search's derivative of the fill against the sweep's: d fill / d height from reverse mode at each
+        # iterate, and the swept fill's centred difference interpolated there.
+        swept = np.gradient([r["fill_smooth"] for r in sweep], [r["blank_height"] for r in sweep])
+        span = a.hi - a.lo
+        slopes = [
+            {
+                "blank_height": r["values"]["blank_height"],
+                "ad_dfill_dh": -r["slope"] / span,
+                "sweep_dfill_dh": float(
+                    np.interp(r["values"]["blank_height"], [q["blank_height"] for q in sweep], swept)
+                ),
+            }
+            for r in res.history
+        ]
+        for q in slopes:
+            print(
+                f"d fill / d height at {q['blank_height']:.4f} m: reverse mode {q['ad_dfill_dh']:.4g} /m, "
+                f"sweep {q['sweep_dfill_dh']:.4g} /m"
+            )
     result = {
         "command": " ".join(["python -m optim.blank_size", *(sys.argv[1:] if argv is None else argv)]),
         "size": size,
@@ -131,21 +208,28 @@ def main(argv=None):
         "blank_width": setup.info["blank_width"],
         "cavity_area_m2": setup.info["cavity_area"],
         "target_fill": a.target,
-        "optimised": to_host(res.values),
+        "method": a.method,
+        "optimised": None if res.values is None else to_host(res.values),
+        "answer": answer,
         "iterations": res.n_iter,
         "converged": res.converged,
+        "criterion": criterion,
+        "height_tolerance_m": a.htol,
+        "bracket_m": bracket,
         "wall_time_s": res.wall_time_s,
         "sweep_smallest_height": h_sweep,
+        "sweep_crossing_height": h_cross,
+        "slopes": slopes,
         "agrees_within_dx": agree,
         "sweep": sweep,
         "history": res.history,
     }
     write_json(os.path.join(a.out, f"optim_blank_size_{size}.json"), result)
-    _plot(os.path.join(a.out, f"optim_blank_size_{size}.png"), sweep, res, a.target, h_sweep)
+    _plot(os.path.join(a.out, f"optim_blank_size_{size}.png"), sweep, res, a, h_opt, h_sweep)
     return result
 
 
-def _plot(path, sweep, res, target, h_sweep):
+def _plot(path, sweep, res, a, h_opt, h_sweep):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -153,19 +237,40 @@ def _plot(path, sweep, res, target, h_sweep):
 
     h = [r["blank_height"] for r in sweep]
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4))
-    ax.plot(h, [r["fill_smooth"] for r in sweep], "C0o-", label="fill (smooth)")
-    ax.plot(h, [r["fill"] for r in sweep], "C0x:", label="fill (hard)")
-    ax.plot(h, [r["flash_smooth"] for r in sweep], "C3o-", label="flash mass fraction (smooth)")
-    ax.plot(h, [r["flash"] for r in sweep], "C3x:", label="flash (hard)")
-    ax.axhline(target, color="grey", lw=0.5)
-    ax.axvline(res.values["blank_height"], color="k", label="optimiser")
+    ax.plot(h, [r["fill_smooth"] for r in sweep], "C0o-", label="sweep: fill (smooth)")
+    ax.plot(h, [r["fill"] for r in sweep], "C0x:", label="sweep: fill (hard)")
+    fx = ax.twinx()
+    fx.plot(h, [r["flash_smooth"] for r in sweep], "C3o-", label="sweep: flash mass fraction (smooth)")
+    fx.plot(h, [r["flash"] for r in sweep], "C3x:", label="sweep: flash (hard)")
+    fx.set_ylabel("flash mass fraction", color="C3")
+    iterate_h = [r["values"]["blank_height"] for r in res.history]
+    if a.method == "newton":
+        ax.plot(iterate_h, [a.target - r["value"] for r in res.history], "k+", ms=9, label="search: fill at iterates")
+    ax.axhline(a.target, color="grey", lw=0.5)
+    if h_opt is not None:
+        ax.axvline(h_opt, color="k", label=f"answer {h_opt:.4f} m")
     if h_sweep is not None:
-        ax.axvline(h_sweep, color="k", ls="--", label="sweep")
+        ax.axvline(h_sweep, color="k", ls="--", label=f"sweep {h_sweep:.3f} m")
     ax.set_xlabel("blank height [m]")
-    ax.legend(fontsize=8)
-    bx.plot([r["iteration"] for r in res.history], [r["values"]["blank_height"] for r in res.history], "ko-")
-    bx.set_xlabel("iteration")
+    ax.set_ylabel("fill fraction", color="C0")
+    ax.set_ylim(min(min(r["fill_smooth"] for r in sweep), a.target) - 0.01, 1.005)
+    lines = ax.get_legend_handles_labels()
+    more = fx.get_legend_handles_labels()
+    ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize=8, loc="lower right")
+    it = [r["iteration"] for r in res.history]
+    bx.plot(it, iterate_h, "ko-", label="iterate")
+    if a.method == "newton":
+        span = a.hi - a.lo
+        for side, style, name in ((0, "C3v", "under-filling end"), (1, "C2^", "filling end")):
+            ends = [
+                (i, a.lo + r["bracket"][side] * span) for i, r in zip(it, res.history) if r["bracket"][side] is not None
+            ]
+            if ends:
+                bx.plot(*zip(*ends), style, label=f"bracket: {name}")
+    bx.set_xlabel("iteration (one gradient evaluation each)")
     bx.set_ylabel("blank height [m]")
+    bx.set_title("converged" if res.converged else "not converged", fontsize=9)
+    bx.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

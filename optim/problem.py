@@ -8,7 +8,8 @@ host: on overflow the list is re-allocated with more room and the evaluation rep
 
 :func:`minimize` runs an optax optimiser on ``z`` with the box ``[0, 1]`` projected after every step, prints
 progress, and stops with :class:`NonFiniteGradient` naming the iteration and parameter if a gradient is not
-finite, instead of continuing from NaN.
+finite, instead of continuing from NaN. :func:`least_feasible` finds the smallest uniform coordinate at which a
+scalar constraint is met, by a bracketed Newton search on its reverse-mode derivative.
 """
 
 from __future__ import annotations
@@ -286,6 +287,130 @@ def lbfgsb(
         bool(sol.success),
         time.perf_counter() - t0,
     )
+
+
+class BoundaryResult(NamedTuple):
+    """Result of :func:`least_feasible`: the smallest feasible ``values`` found, their ``z`` and constraint
+    ``value`` (<= 0) and its ``gradient`` with respect to ``z``; ``bracket``: ``(u_infeasible, u_feasible)`` of
+    the uniform coordinate (``None`` for a side not found); ``history`` holds one dict per evaluation;
+    ``n_iter`` evaluations; ``converged`` and the ``criterion`` met (or why not); ``wall_time_s``."""
+
+    values: dict
+    z: np.ndarray
+    value: float
+    gradient: np.ndarray
+    bracket: tuple
+    history: list
+    n_iter: int
+    converged: bool
+    criterion: str
+    wall_time_s: float
+
+
+def least_feasible(
+    problem: Problem,
+    start: dict,
+    *,
+    tol: float,
+    max_evals: int = 12,
+    max_step: float = 0.5,
+    print_fn: Callable | None = print,
+) -> BoundaryResult:
+    """Smallest uniform coordinate ``u`` in ``[0, 1]`` (``z = u * ones``) at which the scalar constraint
+    ``problem`` is feasible, ``c(u) <= 0``, for a constraint that falls as ``u`` grows (blank size against a
+    fill deficit; a flat force schedule against the closure gap).
+
+    A safeguarded Newton search on ``c`` with the reverse-mode derivative ``dc/du = sum(dc/dz)``: until a
+    feasible and an infeasible point are known it takes Newton steps towards the boundary, at most
+    ``max_step`` long; then it keeps the bracket ``[u_infeasible, u_feasible]`` and takes the Newton step from
+    the latest point when it lands inside, bisecting otherwise or when the bracket has not halved in two
+    evaluations. Every step is at least ``tol / 2``, so a Newton step onto the boundary is followed by one
+    that closes the bracket. Converged when the bracket is at most ``tol`` wide, or when ``u = 0`` is
+    feasible; not converged when ``u = 1`` is infeasible or after ``max_evals`` evaluations. The answer is
+    the feasible end of the bracket (the smallest feasible point evaluated).
+
+    Raises ``ValueError`` for a bad starting point or one whose normalised coordinates differ, and
+    :class:`NonFiniteGradient` if the constraint or its gradient is not finite.
+    """
+    if max_evals < 1:
+        raise ValueError(f"max_evals={max_evals} must be >= 1")
+    if not 0.0 < tol < 1.0 or not 0.0 < max_step <= 1.0:
+        raise ValueError(f"tol={tol} must lie in (0, 1) and max_step={max_step} in (0, 1]")
+    z_start = np.asarray(problem.space.to_unit(start), float)
+    if np.ptp(z_start) > 1e-6:
+        raise ValueError(f"start {start} has normalised coordinates {z_start}; they must all be equal")
+    labels = problem.space.labels()
+    z0 = problem.z(start)
+    ones = jnp.ones_like(z0)
+    u, a, b, best = float(z_start[0]), None, None, None
+    history, widths = [], []
+    converged, criterion = False, f"not converged: {max_evals} evaluations without a bracket of width <= {tol:g}"
+    t0 = time.perf_counter()
+    for k in range(max_evals):
+        z = u * ones
+        c, grad = problem.value_and_grad(z)
+        c, g = float(c), np.asarray(grad, float)
+        values = to_host(problem.space.from_unit(z))
+        if not np.isfinite(c):
+            raise NonFiniteGradient(f"evaluation {k}: the constraint is {c} at {values}")
+        bad = np.nonzero(~np.isfinite(g))[0]
+        if bad.size:
+            raise NonFiniteGradient(
+                f"evaluation {k}: the gradient with respect to {labels[bad[0]]} is {g[bad[0]]} at {values}; stopped"
+            )
+        slope = float(g.sum())
+        feasible = c <= 0.0
+        if feasible and (b is None or u < b):
+            b, best = u, (values, np.asarray(z, float), c, g)
+        if not feasible and (a is None or u > a):
+            a = u
+        history.append(
+            {
+                "iteration": k,
+                "u": u,
+                "value": c,
+                "slope": slope,
+                "feasible": feasible,
+                "values": values,
+                "bracket": [a, b],
+            }
+        )
+        if print_fn is not None:
+            shown = ", ".join(f"{n}={_fmt(v)}" for n, v in values.items())
+            print_fn(
+                f"eval {k:3d}  c {c:.5g}  dc/du {slope:.4g}  {'feasible' if feasible else 'infeasible'}  "
+                f"bracket [{_fmt_u(a)}, {_fmt_u(b)}]  {shown}"
+            )
+        if a is not None and b is not None and b - a <= tol:
+            converged, criterion = True, f"bracket [{a:.6g}, {b:.6g}] of the normalised coordinate, width <= {tol:g}"
+            break
+        if feasible and u <= 1e-6:
+            converged, criterion = True, "feasible at the lower bound"
+            break
+        if not feasible and u >= 1.0 - 1e-6:
+            criterion = "not converged: infeasible at the upper bound"
+            break
+        newton = u - c / slope if slope < 0.0 else None
+        if a is not None and b is not None:
+            widths.append(b - a)
+            stalled = len(widths) >= 3 and widths[-1] > 0.5 * widths[-3]
+            p = newton if newton is not None and a < newton < b and not stalled else 0.5 * (a + b)
+            p = min(max(p, a + 0.5 * tol), b - 0.5 * tol)
+        elif feasible:
+            p = newton if newton is not None and newton >= u - max_step else u - max_step
+            p = max(min(p, u - 0.5 * tol), 0.0)
+        else:
+            p = newton if newton is not None and newton <= u + max_step else u + max_step
+            p = min(max(p, u + 0.5 * tol), 1.0)
+        u = float(p)
+    wall = time.perf_counter() - t0
+    if best is None:
+        return BoundaryResult(None, None, None, None, (a, b), history, len(history), False, criterion, wall)
+    return BoundaryResult(*best, (a, b), history, len(history), converged, criterion, wall)
+
+
+def _fmt_u(u) -> str:
+    return "-" if u is None else f"{u:.5g}"
 
 
 def _fmt(v) -> str:

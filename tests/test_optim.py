@@ -15,7 +15,7 @@ import pytest
 import jaxforge as jf
 from jaxforge import outcomes
 from jaxforge.scenes.impression_die import scaled_blank
-from optim import NonFiniteGradient, ParameterSpace, Problem, minimize, objectives
+from optim import NonFiniteGradient, ParameterSpace, Problem, least_feasible, minimize, objectives
 from optim.calibrate import calibrate, measure_curve
 
 FD_STEP = 1e-5  # in normalised units (the whole bound range is 1)
@@ -212,3 +212,62 @@ def test_non_finite_gradient_stops_with_a_message(upset):
     with pytest.raises(NonFiniteGradient, match="iteration 2: the gradient with respect to H is nan"):
         minimize(problem, {"sigma_y": 50e6, "H": 1e8}, optimizer=optax.sgd(0.1), n_iter=10, print_fn=None)
     assert problem.calls == 3
+
+
+class _Boundary:
+    """A stand-in constraint (no rollout) ``c(u) = fn(u)`` of the uniform coordinate, with its exact
+    derivative spread evenly over ``z`` (or a wrong one, ``slope_sign=-1``), to test the bracketed search."""
+
+    def __init__(self, space, fn, dfn, slope_sign=1.0):
+        self.space, self.fn, self.dfn, self.slope_sign = space, fn, dfn, slope_sign
+        self.calls = 0
+
+    def z(self, values):
+        return self.space.to_unit(values)
+
+    def value_and_grad(self, z):
+        self.calls += 1
+        u = float(jnp.mean(z))
+        g = self.slope_sign * self.dfn(u) / z.size
+        return jnp.asarray(self.fn(u)), jnp.full_like(z, g)
+
+
+@pytest.fixture(scope="module")
+def knot_space(press):
+    t_run = press.n_steps * float(press.params.dt)
+    return ParameterSpace(press, {"force_knots": (0.0, 8e5)}, knot_times=np.linspace(0.0, t_run, 3))
+
+
+@pytest.mark.parametrize("slope_sign", [1.0, -1.0], ids=["exact slope", "wrong-signed slope"])
+def test_least_feasible_brackets_the_boundary(knot_space, slope_sign):
+    """c(u) = 0.3^2 - u^2 falls with u and changes sign at u = 0.3: the search from u = 1 must end with a
+    bracket of width <= tol around 0.3 and return its feasible end. With the exact slope Newton's steps get
+    there in a handful of evaluations; with a wrong-signed slope (as a bad gradient would be) the search must
+    still converge, by capped steps (u = 1, 0.5, 0: three evaluations) and bisection of the bracket of width
+    0.5 (ceil(log2(0.5 / tol)) more)."""
+    tol = 1e-3
+    problem = _Boundary(knot_space, lambda u: 0.09 - u**2, lambda u: -2 * u, slope_sign)
+    res = least_feasible(problem, {"force_knots": [8e5] * 3}, tol=tol, max_evals=20, print_fn=None)
+    a, b = res.bracket
+    assert res.converged and res.criterion.startswith("bracket")
+    assert b - a <= tol and a < 0.3 <= b
+    assert res.value <= 0 and np.allclose(res.values["force_knots"], b * 8e5, rtol=1e-5)
+    assert all(h["feasible"] == (h["value"] <= 0) for h in res.history)
+    assert res.n_iter == problem.calls <= (6 if slope_sign > 0 else 3 + int(np.ceil(np.log2(0.5 / tol))))
+
+
+def test_least_feasible_stops_at_the_bounds_and_the_limit(knot_space):
+    start = {"force_knots": [4e5] * 3}
+    at_zero = least_feasible(_Boundary(knot_space, lambda u: -1 - u, lambda u: -1.0), start, tol=1e-3, print_fn=None)
+    assert at_zero.converged and at_zero.criterion == "feasible at the lower bound" and at_zero.bracket[1] == 0.0
+    never = least_feasible(_Boundary(knot_space, lambda u: 1 - 0.1 * u, lambda u: -0.1), start, tol=1e-3, print_fn=None)
+    assert not never.converged and "infeasible at the upper bound" in never.criterion and never.values is None
+    short = least_feasible(
+        _Boundary(knot_space, lambda u: 0.09 - u**2, lambda u: 1.0), start, tol=1e-6, max_evals=4, print_fn=None
+    )
+    assert not short.converged and short.n_iter == 4 and short.criterion.startswith("not converged")
+    with pytest.raises(ValueError, match="must all be equal"):
+        least_feasible(_Boundary(knot_space, abs, abs), {"force_knots": [4e5, 5e5, 4e5]}, tol=1e-3)
+    nan = _Boundary(knot_space, lambda u: 0.3 - u, lambda u: float("nan"))
+    with pytest.raises(NonFiniteGradient, match=r"evaluation 0: the gradient with respect to force_knots\[0\] is nan"):
+        least_feasible(nan, start, tol=1e-3, print_fn=None)
