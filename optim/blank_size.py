@@ -26,9 +26,13 @@ fill and flash of each swept run are reported beside the smooth ones.
 steps to 0.05 s) at the press capacity 8e5 N, which closes the die over a blank of the cavity's area; with
 scaled moduli the blank is compressible and the contact soft, and fill hardly depends on the blank's size.
 
+``--fd-check H ...`` replaces the search by a check of the derivative it uses: reverse-mode d fill / d height
+at the heights ``H`` against central differences (steps 0.5 and 0.05 mm), in float64.
+
 Command line::
 
     python -m optim.blank_size --quick
+    python -m optim.blank_size --quick --fd-check 0.37 0.44
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ import argparse
 import os
 import sys
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
@@ -100,10 +105,21 @@ def main(argv=None):
     ap.add_argument("--penalty", type=float, default=1000.0, help="fill and flash penalty weight (--method adam)")
     ap.add_argument("--iters", type=int, default=None, help="most evaluations (default 12; adam: 8 quick, else 30)")
     ap.add_argument("--lr", type=float, default=0.15, help="initial Adam step, normalised units (cosine decay)")
+    ap.add_argument(
+        "--fd-check",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="H",
+        help="instead of the search: d fill / d height at these heights [m], reverse mode against central "
+        "differences (steps 0.5 and 0.05 mm), in float64",
+    )
     ap.add_argument("--out", default=RESULTS)
     a = ap.parse_args(argv)
     size = a.size or ("coarse" if a.quick else "full")
     n_iter = a.iters or (12 if a.method == "newton" else 8 if a.quick else 30)
+    if a.fd_check:
+        jax.config.update("jax_enable_x64", True)
     scale = np.sqrt(max(a.hi, 0.40) / 0.40)
     setup = impression_setup(size, force=a.force, end_time=a.end_time, cutoff_scale=float(scale) * 1.001)
     dx = float(setup.info["dx"])
@@ -120,6 +136,8 @@ def main(argv=None):
         f"force {a.force:.3g} N, blank width {setup.info['blank_width']} m"
     )
 
+    if a.fd_check:
+        return _fd_check(deficit_problem, a, size, argv)
     if a.method == "newton":
         res = least_feasible(deficit_problem, start, tol=utol, max_evals=n_iter, max_step=a.max_step)
         criterion = f"{res.criterion}, i.e. {a.htol:g} m of height" if res.converged else res.criterion
@@ -226,6 +244,30 @@ def main(argv=None):
     }
     write_json(os.path.join(a.out, f"optim_blank_size_{size}.json"), result)
     _plot(os.path.join(a.out, f"optim_blank_size_{size}.png"), sweep, res, a, h_opt, h_sweep)
+    return result
+
+
+def _fd_check(deficit_problem, a, size, argv):
+    """Reverse-mode d fill / d height against central differences at the heights ``a.fd_check``."""
+    span = a.hi - a.lo
+    rows = []
+    for h in a.fd_check:
+        z = deficit_problem.z({"blank_height": h})
+        c, g = deficit_problem.value_and_grad(z)
+        row = {"blank_height": h, "fill_smooth": a.target - float(c), "ad_dfill_dh": -float(g[0]) / span}
+        for dh in (5e-4, 5e-5):
+            up, down = (float(deficit_problem.value(z + s * dh / span)) for s in (1.0, -1.0))
+            row[f"fd_dfill_dh_step_{dh:g}"] = -(up - down) / (2 * dh)
+        rows.append(row)
+        shown = ", ".join(f"{k} {v:.4g}" for k, v in row.items() if k.startswith("fd"))
+        print(f"h={h:.4f} m: fill {row['fill_smooth']:.5f}, reverse mode {row['ad_dfill_dh']:.4g} /m, {shown} /m")
+    result = {
+        "command": " ".join(["python -m optim.blank_size", *(sys.argv[1:] if argv is None else argv)]),
+        "size": size,
+        "dtype": "float64",
+        "rows": rows,
+    }
+    write_json(os.path.join(a.out, f"optim_blank_size_{size}_fdcheck.json"), result)
     return result
 
 
