@@ -27,7 +27,7 @@ steps to 0.05 s) at the press capacity 8e5 N, which closes the die over a blank 
 scaled moduli the blank is compressible and the contact soft, and fill hardly depends on the blank's size.
 
 ``--fd-check H ...`` replaces the search by a check of the derivative it uses: reverse-mode d fill / d height
-at the heights ``H`` against central differences (steps 0.5 and 0.05 mm), in float64.
+at the heights ``H`` against central differences with steps from 0.5 mm down to 0.05 um, in float64.
 
 Command line::
 
@@ -112,7 +112,7 @@ def main(argv=None):
         default=None,
         metavar="H",
         help="instead of the search: d fill / d height at these heights [m], reverse mode against central "
-        "differences (steps 0.5 and 0.05 mm), in float64",
+        "differences (steps 0.5 mm to 0.05 um), in float64",
     )
     ap.add_argument("--out", default=RESULTS)
     a = ap.parse_args(argv)
@@ -247,6 +247,11 @@ def main(argv=None):
     return result
 
 
+# Central-difference steps of --fd-check [m]: from half a millimetre, the scale of the search's bracket, down
+# to where the difference quotient reaches the derivative of the discrete map.
+FD_STEPS = (5e-4, 5e-5, 5e-6, 5e-7, 5e-8)
+
+
 def _fd_check(deficit_problem, a, size, argv):
     """Reverse-mode d fill / d height against central differences at the heights ``a.fd_check``."""
     span = a.hi - a.lo
@@ -255,7 +260,7 @@ def _fd_check(deficit_problem, a, size, argv):
         z = deficit_problem.z({"blank_height": h})
         c, g = deficit_problem.value_and_grad(z)
         row = {"blank_height": h, "fill_smooth": a.target - float(c), "ad_dfill_dh": -float(g[0]) / span}
-        for dh in (5e-4, 5e-5):
+        for dh in FD_STEPS:
             up, down = (float(deficit_problem.value(z + s * dh / span)) for s in (1.0, -1.0))
             row[f"fd_dfill_dh_step_{dh:g}"] = -(up - down) / (2 * dh)
         rows.append(row)
