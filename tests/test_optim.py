@@ -1,5 +1,5 @@
-"""Process optimisation (optim/): gradients of every objective against finite differences, calibration, and
-the clear errors for bad input.
+"""Process optimisation (optim/): gradients of every objective against finite differences, calibration, the
+stopping test of the bracketed constraint search, and the clear errors for bad input.
 
 All of this module runs in float64 (gradients are compared with central differences, which need it). The
 scenes are tiny (16 and 96 particles, a few hundred steps) so that the compiled programs stay few: one
