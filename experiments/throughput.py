@@ -17,7 +17,10 @@ For each dimension and particle count N:
   ``steps_per_rebuild = (skin / 2) / (v_die dt)`` steps, how often the die-side particles trigger one.
 * gradient: reverse mode (``jax.value_and_grad``) of a scalar of an ``--grad-steps`` rollout (mean upper-die
   force plus final kinetic energy) with respect to every parameter and the initial velocities, against
-  the forward evaluation of the same scalar; the ratio of their median times.
+  the forward evaluation of the same scalar; the ratio of their median times (wall and process CPU).
+  ``--against REV`` also times it with ``jaxforge/physics.py`` as of the git revision ``REV`` (the rest of
+  the engine as it is), alternating the two in the same process ``--rounds`` times: an A/B comparison on a
+  shared machine, where each round's load affects both alike.
 
 The scene is built with its own defaults; ``--set NAME=VALUE`` overrides a scene parameter (for instance a
 physics switch), and the JSON records the switches of the ``Config`` that ran.
@@ -30,9 +33,12 @@ from __future__ import annotations
 
 import argparse
 import functools
+import importlib.util
 import json
 import os
 import platform
+import subprocess
+import tempfile
 import time
 from pathlib import Path
 
@@ -160,7 +166,31 @@ def measure_forward(dim: int, n_target: int, repeats: int) -> dict:
     }
 
 
-def measure_gradient(dim: int, n_target: int, n_steps: int, repeats: int) -> dict:
+def physics_at(rev: str):
+    """``jaxforge/physics.py`` as of the git revision ``rev``, imported as a module of its own."""
+    root = Path(__file__).resolve().parent.parent
+    source = subprocess.run(
+        ["git", "show", f"{rev}:jaxforge/physics.py"], cwd=root, capture_output=True, text=True, check=True
+    ).stdout
+    with tempfile.NamedTemporaryFile("w", suffix=".py", delete=False) as f:
+        f.write(source)
+    spec = importlib.util.spec_from_file_location(f"physics_{rev}", f.name)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    os.unlink(f.name)
+    return module
+
+
+def measure_gradient(dim: int, n_target: int, n_steps: int, repeats: int, physics=None) -> dict:
+    """The gradient's cost against the forward run's; ``physics``: a module that replaces ``jaxforge.physics``
+    in the step while the two are traced (:func:`physics_at`)."""
+    if physics is not None:
+        engine = solver.physics
+        solver.physics = physics
+        try:
+            return measure_gradient(dim, n_target, n_steps, repeats)
+        finally:
+            solver.physics = engine
     s, state = setup(dim, n_target)
     nbrs = solver.allocate_neighbors(s.config, state)
     upper = s.info["upper_die"]
@@ -172,8 +202,8 @@ def measure_gradient(dim: int, n_target: int, n_steps: int, repeats: int) -> dic
 
     fwd = jax.jit(objective)
     grad = jax.jit(jax.value_and_grad(objective, argnums=(0, 1)))
-    f_first, f_wall, _ = timed(fwd, s.params, state.v, repeats=repeats)
-    g_first, g_wall, _ = timed(grad, s.params, state.v, repeats=repeats)
+    f_first, f_wall, f_cpu = timed(fwd, s.params, state.v, repeats=repeats)
+    g_first, g_wall, g_cpu = timed(grad, s.params, state.v, repeats=repeats)
     value, (g_params, g_v) = grad(s.params, state.v)
     finite = all(bool(jnp.all(jnp.isfinite(leaf))) for leaf in jax.tree_util.tree_leaves((value, g_params, g_v)))
     n = int(state.x.shape[0])
@@ -185,6 +215,9 @@ def measure_gradient(dim: int, n_target: int, n_steps: int, repeats: int) -> dic
         "forward_s": tf,
         "gradient_s": tg,
         "ratio": tg / tf,
+        "forward_cpu_s": float(np.median(f_cpu)),
+        "gradient_cpu_s": float(np.median(g_cpu)),
+        "ratio_cpu": float(np.median(g_cpu) / np.median(f_cpu)),
         "forward_compile_s": f_first - tf,
         "gradient_compile_s": g_first - tg,
         "gradient_particle_steps_per_s": n * n_steps / tg,
@@ -232,13 +265,15 @@ def table(forward: list, gradient: list) -> str:
     if gradient:
         lines += [
             "",
-            "| dim | N | steps | forward [s] | gradient [s] | ratio | gradient compile [s] | finite |",
-            "|---|---|---|---|---|---|---|---|",
+            "| physics | dim | N | steps | forward [s] | gradient [s] | ratio | CPU: forward [s] | gradient [s] | "
+            "ratio | gradient compile [s] | finite |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for g in gradient:
             lines.append(
-                f"| {g['dim']} | {g['n_particles']} | {g['steps']} | {g['forward_s']:.3f} | {g['gradient_s']:.3f} | "
-                f"{g['ratio']:.2f} | {g['gradient_compile_s']:.1f} | {g['finite']} |"
+                f"| {g['physics']} | {g['dim']} | {g['n_particles']} | {g['steps']} | {g['forward_s']:.3f} | "
+                f"{g['gradient_s']:.3f} | {g['ratio']:.2f} | {g['forward_cpu_s']:.3f} | {g['gradient_cpu_s']:.3f} | "
+                f"{g['ratio_cpu']:.2f} | {g['gradient_compile_s']:.1f} | {g['finite']} |"
             )
     return "\n".join(lines)
 
@@ -254,6 +289,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--repeats", type=int, default=7, help="timed calls per measurement (median reported)")
     ap.add_argument("--tag", default="", help="suffix of the output file names")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="scene parameter override")
+    ap.add_argument("--against", metavar="REV", help="also time the gradient with jaxforge/physics.py of git REV")
+    ap.add_argument("--rounds", type=int, default=1, help="gradient measurements per size (alternating with REV)")
     args = ap.parse_args(argv)
     SCENE_SETS[:] = args.set
     if args.quick:
@@ -263,8 +300,9 @@ def main(argv=None) -> dict:
     for name in ("sizes_2d", "sizes_3d", "grad_sizes_2d", "grad_sizes_3d"):
         if any(n < 10 for n in getattr(args, name)):
             raise ValueError(f"--{name.replace('_', '-')}: particle counts must be >= 10")
-    if args.repeats < 1 or args.grad_steps < 1:
-        raise ValueError("--repeats and --grad-steps must be >= 1")
+    if args.repeats < 1 or args.grad_steps < 1 or args.rounds < 1:
+        raise ValueError("--repeats, --grad-steps and --rounds must be >= 1")
+    engines = [("current", None)] + ([(args.against, physics_at(args.against))] if args.against else [])
 
     info = machine()
     print(f"machine: {info['cpu']}, {info['nproc']} cores, backend {info['backend']}, jax {info['jax']}")
@@ -281,21 +319,26 @@ def main(argv=None) -> dict:
             )
     for dim, sizes in ((2, args.grad_sizes_2d), (3, args.grad_sizes_3d)):
         for n in sizes:
-            g = measure_gradient(dim, n, args.grad_steps, args.repeats)
-            gradient.append(g)
-            print(
-                f"gradient {dim}D N={g['n_particles']:>7}, {g['steps']} steps: forward {g['forward_s']:.3f} s, "
-                f"gradient {g['gradient_s']:.3f} s, ratio {g['ratio']:.2f}, finite {g['finite']}",
-                flush=True,
-            )
+            for _ in range(args.rounds):
+                for name, physics in engines:
+                    g = measure_gradient(dim, n, args.grad_steps, args.repeats, physics)
+                    g.update(physics=name, load_avg_1min=os.getloadavg()[0])
+                    gradient.append(g)
+                    print(
+                        f"gradient {dim}D N={g['n_particles']:>7}, {g['steps']} steps, physics {name}: forward "
+                        f"{g['forward_s']:.3f} s, gradient {g['gradient_s']:.3f} s, ratio {g['ratio']:.2f} "
+                        f"(CPU {g['ratio_cpu']:.2f}), finite {g['finite']}, load {g['load_avg_1min']:.1f}",
+                        flush=True,
+                    )
     out = {"machine": info, "dtype": "float32", "forward": forward, "gradient": gradient, "args": vars(args)}
     out["machine"]["load_avg_1min_at_end"] = os.getloadavg()[0]
     RESULTS.mkdir(parents=True, exist_ok=True)
     stem = "throughput" + (f"_{args.tag}" if args.tag else "") + ("_quick" if args.quick else "")
     (RESULTS / f"{stem}.json").write_text(json.dumps(out, indent=2))
-    plot(forward, RESULTS / f"{stem}.png")
+    if forward:
+        plot(forward, RESULTS / f"{stem}.png")
     print(table(forward, gradient))
-    print(f"wrote {RESULTS / stem}.json and .png")
+    print(f"wrote {RESULTS / stem}.json" + (" and .png" if forward else ""))
     return out
 
 

@@ -6,11 +6,13 @@ All pair arrays are ``(N, K, ...)`` and are zero on padding slots.
 Each pair term is written once, elementwise on per-component arrays, and has two drivers: the functions of
 :class:`Pairs` evaluate it on whole ``(N, K)`` arrays (one term at a time, for the energy accounting and the
 tests), and :func:`momentum_sum` and :func:`rate_sums`, which the step uses, evaluate all terms of a pass over
-pairs one neighbour slot at a time and accumulate them (:func:`slot_sum`).
+pairs one neighbour slot at a time and accumulate them (:func:`symmetric_slot_sum`, whose reverse mode uses
+the symmetry of the neighbour list instead of scattering).
 """
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -42,14 +44,25 @@ def _columns(a):
     return [a[:, i] for i in range(a.shape[1])]
 
 
+def _separation(x_a, x_b, valid):
+    """``r_ab = x_a - x_b`` per component and the distance ``r`` from the components of ``x_a`` and ``x_b`` (any
+    matching shapes), zero where not ``valid``."""
+    rij = [jnp.where(valid, a - b, 0.0) for a, b in zip(x_a, x_b)]
+    return rij, safe_sqrt(sum(c * c for c in rij))
+
+
+def _kernel_terms(kernel, rij, r, valid, h, with_w: bool = True):
+    """``W`` (``None`` unless ``with_w``) and ``grad_a W`` per component at the separation ``rij``, ``r``."""
+    w = jnp.where(valid, kernel.w(r, h, len(rij)), 0.0) if with_w else None
+    dw_r = safe_div(jnp.where(valid, kernel.dw(r, h, len(rij)), 0.0), r)
+    return w, [dw_r * c for c in rij]
+
+
 def _geometry(kernel, x_a, x_b, valid, h, with_w: bool = True):
     """``r_ab`` per component, ``r``, ``W`` (``None`` unless ``with_w``) and ``grad_a W`` per component from
     the components of ``x_a`` and ``x_b`` (any matching shapes), zero where not ``valid``."""
-    rij = [jnp.where(valid, a - b, 0.0) for a, b in zip(x_a, x_b)]
-    r = safe_sqrt(sum(c * c for c in rij))
-    w = jnp.where(valid, kernel.w(r, h, len(rij)), 0.0) if with_w else None
-    dw_r = safe_div(jnp.where(valid, kernel.dw(r, h, len(rij)), 0.0), r)
-    return rij, r, w, [dw_r * c for c in rij]
+    rij, r = _separation(x_a, x_b, valid)
+    return (rij, r, *_kernel_terms(kernel, rij, r, valid, h, with_w))
 
 
 def pairs(kernel, x, idx, h) -> Pairs:
@@ -83,6 +96,30 @@ def _gather_bwd(res, cts):
 _gather.defvjp(_gather_fwd, _gather_bwd)
 
 
+def _slot_scan(idx, add, init, table, remat=False):
+    """``add(acc, b_k, valid_k)`` folded over the neighbour slots ``k`` from ``init``, ``b_k`` being ``table`` at
+    slot ``k``'s neighbour (particle 0 on padding); slots that are padding for every particle are skipped.
+    ``remat``: reverse mode recomputes each slot (its gathers included) instead of storing its terms."""
+    n = idx.shape[0]
+    cols = idx.T
+    leaves, tree = jax.tree_util.tree_flatten(table)
+
+    def one(acc, slot):
+        col, used = slot
+
+        def run(acc):
+            valid = col < n
+            return add(acc, jax.tree_util.tree_unflatten(tree, _gather(leaves, jnp.where(valid, col, 0))), valid)
+
+        return lax.cond(used, run, lambda acc: acc, acc), None
+
+    return lax.scan(jax.checkpoint(one) if remat else one, init, (cols, jnp.any(cols < n, 1)))[0]
+
+
+def _tree_add(a, b):
+    return jax.tree_util.tree_map(jnp.add, a, b)
+
+
 def slot_sum(idx, body, init, table):
     """``init + sum_k body(b_k, valid_k)`` over the neighbour slots ``k`` (the columns of ``idx``), where
     ``table`` is a pytree of per-particle ``(N,)`` arrays, ``b_k`` the same pytree at slot ``k``'s neighbour of
@@ -96,22 +133,70 @@ def slot_sum(idx, body, init, table):
     capacity costs nothing. Reverse mode recomputes each slot from its inputs rather than storing its terms.
     The sums are named :data:`PAIR_SUMS` for ``jax.checkpoint`` policies.
     """
-    n = idx.shape[0]
-    cols = idx.T
-    leaves, tree = jax.tree_util.tree_flatten(table)
+    add = lambda acc, b, valid: _tree_add(acc, body(b, valid))  # noqa: E731
+    return checkpoint_name(_slot_scan(idx, add, init, table, remat=True), PAIR_SUMS)
 
-    @jax.checkpoint
-    def one(acc, slot):
-        col, used = slot
 
-        def add(acc):
-            valid = col < n
-            b = jax.tree_util.tree_unflatten(tree, _gather(leaves, jnp.where(valid, col, 0)))
-            return jax.tree_util.tree_map(jnp.add, acc, body(b, valid))
+def symmetric_slot_sum(idx, pair, init, table, shared):
+    """``init + sum_k pair(table, b_k, r_k, dist_k, valid_k, shared)[0]``: :func:`slot_sum` of a pair term on a
+    symmetric neighbour list (``b`` is in row ``a`` iff ``a`` is in row ``b``, as in jax-md's lists), with a
+    reverse mode that needs no scatter.
 
-        return lax.cond(used, add, lambda acc: acc, acc), None
+    ``pair(a, b, r_ab, r, valid, s)`` is an explicit function of the particles' own data ``a`` (``table``,
+    whose entry ``"x"`` holds the position components), their neighbours' ``b`` (as in :func:`slot_sum`),
+    the separation ``r_ab = x_a - x_b`` per component and the distance (zero on padding), and the pytree
+    ``shared`` of arrays common to all pairs (traced parameters); it has no traced arrays in its closure. It
+    returns the pair's term in ``a``'s sum and its term in ``b``'s sum, ``pair`` with the roles swapped
+    (``r_ab -> -r_ab``), both built from the same intermediates.
 
-    return checkpoint_name(lax.scan(one, init, (cols, jnp.any(cols < n, 1)))[0], PAIR_SUMS)
+    Reverse mode is a slot scan with gathers only: the cotangent that ``a``'s data receive from ``b``'s sum
+    is taken at ``a``, whose row holds ``b``, through the second term, where plain reverse mode would
+    scatter it from row ``b`` (several times slower on CPU). Summed over the list the second terms repeat
+    the first, so the shared arrays' cotangent is half that of both.
+    """
+    return checkpoint_name(_symmetric_slot_sum(pair, idx, init, table, shared), PAIR_SUMS)
+
+
+@functools.partial(jax.custom_vjp, nondiff_argnums=(0,))
+def _symmetric_slot_sum(pair, idx, init, table, shared):
+    def add(acc, b, valid):
+        rij, r = _separation(table["x"], b["x"], valid)
+        return _tree_add(acc, pair(table, b, rij, r, valid, shared)[0])
+
+    return _slot_scan(idx, add, init, table)
+
+
+def _symmetric_slot_sum_fwd(pair, idx, init, table, shared):
+    return _symmetric_slot_sum(pair, idx, init, table, shared), (idx, table, shared)
+
+
+def _symmetric_slot_sum_bwd(pair, res, ct):
+    idx, table, shared = res
+    s_leaves, s_tree = jax.tree_util.tree_flatten(shared)
+    inexact = [jnp.issubdtype(jnp.result_type(s), jnp.inexact) for s in s_leaves]
+
+    def with_shared(floats):
+        it = iter(floats)
+        return jax.tree_util.tree_unflatten(s_tree, [next(it) if f else s for s, f in zip(s_leaves, inexact)])
+
+    floats = [s for s, f in zip(s_leaves, inexact) if f]
+
+    def add(acc, b, valid):
+        def terms(a, fl):
+            rij, r = _separation(a["x"], b["data"]["x"], valid)
+            return pair(a, b["data"], rij, r, valid, with_shared(fl))
+
+        _, pullback = jax.vjp(terms, table, floats)
+        return _tree_add(acc, pullback((ct, b["ct"])))
+
+    zeros = jax.tree_util.tree_map(jnp.zeros_like, (table, floats))
+    d_table, d_floats = _slot_scan(idx, add, zeros, {"data": table, "ct": ct})
+    it = iter(d_floats)
+    d_shared = jax.tree_util.tree_unflatten(s_tree, [0.5 * next(it) if f else None for f in inexact])
+    return None, ct, d_table, d_shared
+
+
+_symmetric_slot_sum.defvjp(_symmetric_slot_sum_fwd, _symmetric_slot_sum_bwd)
 
 
 def _pair_diff(p: Pairs, v):
@@ -170,25 +255,30 @@ def continuity(p: Pairs, v, mass):
 
 def rate_sums(kernel, x, idx, h, v, mass, volume, correction: bool = False, min_det: float = 0.1):
     """``(L, drho/dt)`` of :func:`velocity_gradient` and :func:`continuity` on the geometry of :func:`pairs`,
-    in one pass slot by slot (:func:`slot_sum`); ``correction=True`` returns ``L`` times
+    in one pass slot by slot (:func:`symmetric_slot_sum`: ``idx`` is a symmetric list); ``correction=True`` returns ``L`` times
     :func:`gradient_correction`, whose moment matrix is summed in the same pass."""
     n, dim = x.shape
-    xs, vs = _columns(x), _columns(v)
 
-    def body(b, valid):
-        rij, _, _, g = _geometry(kernel, xs, b["x"], valid, h, with_w=False)
-        dv = [v_b - v_a for v_b, v_a in zip(b["v"], vs)]
-        vb = b["volume"] * valid
-        out = {"L": _outer_terms(vb, dv, g), "div": _divergence_term(b["mass"] * valid, dv, g)}
-        if correction:
-            out["M"] = _outer_terms(vb, [-c for c in rij], g)
-        return out
+    def pair(a, b, rij, r, valid, s):
+        _, g = _kernel_terms(kernel, rij, r, valid, s["h"], with_w=False)
+        dv = [v_b - v_a for v_b, v_a in zip(b["v"], a["v"])]
+
+        def term(nbr):
+            # Swapping the roles negates both dv and g: the other particle's term has the same products.
+            vb = nbr["volume"] * valid
+            out = {"L": _outer_terms(vb, dv, g), "div": _divergence_term(nbr["mass"] * valid, dv, g)}
+            if correction:
+                out["M"] = _outer_terms(vb, [-c for c in rij], g)
+            return out
+
+        return term(b), term(a)
 
     zero = jnp.zeros(n, x.dtype)
     init = {"L": [[zero] * dim for _ in range(dim)], "div": zero}
     if correction:
         init["M"] = [[zero] * dim for _ in range(dim)]
-    sums = slot_sum(idx, body, init, {"x": xs, "v": vs, "volume": volume, "mass": mass})
+    table = {"x": _columns(x), "v": _columns(v), "volume": volume, "mass": mass}
+    sums = symmetric_slot_sum(idx, pair, init, table, {"h": h})
     L = _matrix(sums["L"])
     if correction:
         L = L @ _inverse_or_identity(_matrix(sums["M"]), min_det)
@@ -293,7 +383,8 @@ def momentum(p: Pairs, mass, rho, sigma, pi=None, R=None, fn=None):
 
 
 def momentum_sum(kernel, x, idx, h, mass, rho, sigma, viscosity=None, art_stress=None):
-    """:func:`momentum` on the geometry of :func:`pairs`, summed slot by slot (:func:`slot_sum`).
+    """:func:`momentum` on the geometry of :func:`pairs`, summed slot by slot (:func:`symmetric_slot_sum`: ``idx``
+    is a symmetric list).
 
     ``viscosity=(v, c, alpha, beta)`` adds :func:`artificial_viscosity` with velocities ``v`` and sound speeds
     ``c``; ``art_stress=(R, w_dx, n)`` adds the artificial stress ``R`` with ``f_ab^n = (W_ab / w_dx)^n``. The
@@ -303,26 +394,31 @@ def momentum_sum(kernel, x, idx, h, mass, rho, sigma, viscosity=None, art_stress
     xs = _columns(x)
     A = _entries(sigma / (rho**2)[:, None, None])
     table = {"x": xs, "A": A, "mass": mass}
-    R = None
+    shared = {"h": h}
     if viscosity is not None:
         v, c, alpha, beta = viscosity
-        vs = _columns(v)
-        table.update(v=vs, c=c, rho=rho)
+        table.update(v=_columns(v), c=c, rho=rho)
+        shared.update(alpha=alpha, beta=beta)
     if art_stress is not None:
         R, w_dx, art_n = art_stress
-        table["R"] = R = _entries(R)
+        table["R"] = _entries(R)
+        shared.update(w_dx=w_dx, art_n=art_n)
 
-    def body(b, valid):
-        rij, r, w, g = _geometry(kernel, xs, b["x"], valid, h, with_w=art_stress is not None)
+    def pair(a, b, rij, r, valid, s):
+        w, g = _kernel_terms(kernel, rij, r, valid, s["h"], with_w=art_stress is not None)
         pi = fn = None
         if viscosity is not None:
-            dv = [v_b - v_a for v_b, v_a in zip(b["v"], vs)]
-            pi = _viscosity_term(dv, rij, r, c, b["c"], rho, b["rho"], valid, h, alpha, beta)
+            dv = [v_b - v_a for v_b, v_a in zip(b["v"], a["v"])]
+            pi = _viscosity_term(dv, rij, r, a["c"], b["c"], a["rho"], b["rho"], valid, s["h"], s["alpha"], s["beta"])
         if art_stress is not None:
-            fn = (w / w_dx) ** art_n
-        return _momentum_terms(b["mass"] * valid, A, b["A"], g, pi, R, b.get("R"), fn)
+            fn = (w / s["w_dx"]) ** s["art_n"]
+        # Swapping the roles negates g and keeps Pi: the other particle's term is -m_a times the same bracket.
+        return tuple(
+            _momentum_terms(m * valid, a["A"], b["A"], g, pi, a.get("R"), b.get("R"), fn)
+            for m in (b["mass"], -a["mass"])
+        )
 
-    return jnp.stack(slot_sum(idx, body, [jnp.zeros(n, x.dtype)] * dim, table), -1)
+    return jnp.stack(symmetric_slot_sum(idx, pair, [jnp.zeros(n, x.dtype)] * dim, table, shared), -1)
 
 
 def jaumann_rate(S, L, G):

@@ -6,8 +6,11 @@ component axes is several times slower on CPU, and the step sums them one neighb
 over whole ``(N, K, dim)`` pair arrays) and compared with both drivers, the ``(N, K)`` functions of
 ``Pairs`` and the slot sums, in float64 on a random cloud with a brute-force neighbour list that has padding
 slots (some rows padded in every slot), 2D and 3D: values and reverse-mode gradients agree to a few units
-of round-off. Equality with a second formula is the point here; the physics of these terms is tested
-against analytic results elsewhere (tests/test_kernels.py).
+of round-off. The slot sums' own reverse mode (``physics.symmetric_slot_sum``, which takes each neighbour's
+cotangent at the neighbour instead of scattering it) is also compared with plain reverse mode through the same
+pair terms, with respect to every per-particle input and every shared parameter. Equality with a second
+formula is the point here; the physics of these terms is tested against analytic results elsewhere
+(tests/test_kernels.py).
 """
 
 import jax
@@ -172,6 +175,56 @@ def test_gradients_equal_tensor_formulas(dim, terms):
             a, b = np.asarray(a), np.asarray(b)
             assert np.all(np.isfinite(b)), name
             np.testing.assert_allclose(b, a, rtol=0, atol=1e-11 * np.max(np.abs(a)), err_msg=name)
+
+
+def _plain_slot_sum(idx, pair, init, table, shared):
+    """``physics.symmetric_slot_sum``'s sum through ``physics.slot_sum``, so differentiated by plain reverse mode
+    (the neighbours' cotangents scattered from each row)."""
+
+    def body(b, valid):
+        rij, r = physics._separation(table["x"], b["x"], valid)
+        return pair(table, b, rij, r, valid, shared)[0]
+
+    return physics.slot_sum(idx, body, init, table)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_symmetric_reverse_mode_equals_plain_reverse_mode(dim, monkeypatch):
+    """Values and gradients of ``momentum_sum`` (viscosity and artificial stress on) and ``rate_sums`` (with the
+    moment matrix) with respect to positions, velocities, stresses, densities, sound speeds, masses,
+    artificial stresses and the shared ``h``, ``alpha``, ``beta``, ``W(dx)`` and ``n``, under a loss with
+    random weights (so every particle's cotangent differs), on a symmetric list whose rows have different
+    neighbour counts and padding slots."""
+    with jax.enable_x64(True):
+        kernel, x, idx, h, v, m, rho, sigma, c, R, w_dx = _args(KERNELS["wendland_c2"], cloud(dim, seed=5))
+        n = x.shape[0]
+        rows = [set(r[r < n].tolist()) for r in np.asarray(idx)]
+        assert all(a in rows[b] for a in range(n) for b in rows[a]), "the test list must be symmetric"
+        assert len({len(r) for r in rows}) > 1 and np.all(np.asarray(idx)[:, -1] == n)
+        rng = np.random.default_rng(dim)
+        weights = [jnp.asarray(rng.normal(size=s)) for s in ((n, dim), (n, dim, dim), (n,))]
+        params = (jnp.asarray(h), jnp.asarray(1.0), jnp.asarray(2.0), jnp.asarray(w_dx), jnp.asarray(4.0))
+
+        def loss(x, v, sigma, rho, c, m, R, params):
+            h, alpha, beta, w_dx, art_n = params
+            acc = physics.momentum_sum(kernel, x, idx, h, m, rho, sigma, (v, c, alpha, beta), (R, w_dx, art_n))
+            L, drho = physics.rate_sums(kernel, x, idx, h, v, m, m / rho, correction=True)
+            return sum(jnp.sum(w * t) for w, t in zip(weights, (acc, L, drho)))
+
+        def value_and_grad():
+            f = jax.jit(jax.value_and_grad(loss, argnums=tuple(range(8))))
+            return f(x, v, sigma, rho, c, m, R, params)
+
+        value, grads = value_and_grad()
+        with monkeypatch.context() as patch:
+            patch.setattr(physics, "symmetric_slot_sum", _plain_slot_sum)
+            value_ref, grads_ref = value_and_grad()
+        np.testing.assert_allclose(float(value), float(value_ref), rtol=1e-13)
+        names = ("x", "v", "sigma", "rho", "c", "m", "R", "h", "alpha", "beta", "w_dx", "art_n")
+        for name, a, b in zip(names, jax.tree_util.tree_leaves(grads_ref), jax.tree_util.tree_leaves(grads)):
+            a, b = np.asarray(a), np.asarray(b)
+            assert np.max(np.abs(a)) > 0, f"the loss does not depend on {name}, so the comparison would be empty"
+            np.testing.assert_allclose(b, a, rtol=0, atol=1e-12 * np.max(np.abs(a)), err_msg=name)
 
 
 def test_jaumann_rate_equals_matrix_products():
