@@ -152,7 +152,8 @@ def symmetric_slot_sum(idx, pair, init, table, shared):
     Reverse mode is a slot scan with gathers only: the cotangent that ``a``'s data receive from ``b``'s sum
     is taken at ``a``, whose row holds ``b``, through the second term, where plain reverse mode would
     scatter it from row ``b`` (several times slower on CPU). Summed over the list the second terms repeat
-    the first, so the shared arrays' cotangent is half that of both.
+    the first, so the shared arrays' cotangent is half that of both. Being a custom VJP, it has no forward
+    mode (``jax.jvp``).
     """
     return checkpoint_name(_symmetric_slot_sum(pair, idx, init, table, shared), PAIR_SUMS)
 
