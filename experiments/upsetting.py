@@ -41,8 +41,8 @@ def reference(dim, info, stroke, friction):
     return axisymmetric_force(mat, info["width_lattice"], info["height"], stroke)
 
 
-def run_case(dim, dx, friction, reduction, speed, alpha, h_factor, ghosts=True):
-    size = {} if dim == 2 else {"width": 0.18, "height": 0.12}
+def run_case(dim, dx, friction, reduction, speed, alpha, h_factor, ghosts=True, width=0.18, correction=False):
+    size = {} if dim == 2 else {"width": width, "height": 0.12, "momentum_correction": correction}
     s = jf.build_scene(
         f"upsetting-{dim}d",
         dx=dx,
@@ -72,6 +72,8 @@ def run_case(dim, dx, friction, reduction, speed, alpha, h_factor, ghosts=True):
         "alpha": alpha,
         "h_factor": h_factor,
         "ghosts_and_diffusion": ghosts,
+        "across": int(round(width / dx)) if dim == 3 else int(round(s.info["width"] / dx)),
+        "momentum_correction": correction if dim == 3 else False,
         "wall_s": round(r.wall_time_s, 1),
         "max_penetration_dx": float(r.state.diag.max_penetration) / dx,
     }
@@ -86,8 +88,48 @@ def run_case(dim, dx, friction, reduction, speed, alpha, h_factor, ghosts=True):
             row[f"imbalance_{int(lo * 100)}_{int(hi * 100)}"] = float(
                 np.mean(np.abs(f_up[sel] - f_low[sel]) / ref[sel])
             )
+    # The force averaged over two wave transits (50 steps): single steps jump when a particle's contact or
+    # neighbourhood changes (up to 14 % for one step in the runs without viscosity).
+    smooth = np.convolve(f_up, np.ones(50) / 50, mode="same") / ref - 1.0
+    sel = (red >= 0.05) & (red <= 0.40)
+    row["max_err_smoothed_5_40"] = float(np.max(np.abs(smooth[sel])))
+    row["signed_err"] = {f"{x:.2f}": float(smooth[np.argmin(np.abs(red - x))]) for x in STUDY_POINTS}
     curve = {"reduction": red[::10].tolist(), "force": f_up[::10].tolist(), "reference": ref[::10].tolist()}
     return row, curve
+
+
+STUDY_POINTS = (0.05, 0.1, 0.2, 0.3, 0.4)
+
+
+def uniform_stress_transmission(width, correction, h_factor, dx=0.02):
+    """Upper die force over ``sigma A`` for the cylinder under a uniform uniaxial stress ``sigma = sigma_y``
+    (see ``tests/test_upsetting.py``): exactly 1 in the continuum."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxforge import boundary, physics, solver
+    from jaxforge.kernels import get_kernel
+
+    s = jf.build_scene("upsetting-3d", dx=dx, width=width, height=0.12, h_factor=h_factor)
+    mat = jf.al6061()
+    sy = float(mat.sigma_y)
+    S = jnp.broadcast_to(sy * jnp.diag(jnp.array([1 / 3, 1 / 3, -2 / 3])), s.state.S.shape)
+    nbrs = solver.allocate_neighbors(s.config, s.state)
+    kernel, st, h = get_kernel(s.config.kernel), s.state, s.params.h
+    im = boundary.images(s.config, st.x, h, st.dies)
+    volume = st.mass / st.rho
+    C = None
+    if correction:
+        M = physics.moment_sum(kernel, st.x, nbrs.idx, h, volume) + boundary.moment(
+            kernel, im, st.x, nbrs.idx, h, volume
+        )
+        C = physics.stress_correction(M)
+    P = jnp.full_like(st.rho, sy / 3)
+    _, per_die = jax.jit(boundary.momentum, static_argnums=0)(
+        kernel, im, st.x, nbrs.idx, h, st.mass, st.rho, S, P, st.dies, None, C
+    )
+    area = np.pi * s.info["width_lattice"] ** 2 / 4
+    return float(-np.asarray(per_die)[1, :, 2].sum()) / (sy * area)
 
 
 def main(argv=None):
@@ -96,10 +138,55 @@ def main(argv=None):
     ap.add_argument("--speed", type=float, default=10.0, help="upper die speed [m/s]")
     ap.add_argument("--alpha", type=float, default=0.5, help="artificial viscosity coefficient")
     ap.add_argument("--friction", type=float, default=0.2, help="Coulomb coefficient of the friction runs")
+    ap.add_argument(
+        "--cylinder-study",
+        action="store_true",
+        help="frictionless cylinder only: viscosity (alpha, speed), width (9 and 12 across), momentum correction",
+    )
+    ap.add_argument(
+        "--study-h", type=float, nargs="+", default=[1.3, 1.5], choices=[1.3, 1.5], help="h / dx of the study's runs"
+    )
     a = ap.parse_args(argv)
 
+    study = []
     if a.quick:
         cases = [(2, 0.04, 0.0, 0.1, a.speed, a.alpha, True)]
+    elif a.cylinder_study:
+        cases = []
+        # (h / dx, width, speed, alpha, momentum_correction): the viscous excess is linear in alpha * speed;
+        # the free-surface deficit scales with 1 / width; the momentum correction removes the latter.
+        study = [
+            (h, *case)
+            for h in a.study_h
+            for case in (
+                [
+                    (0.18, 10.0, 0.5, False),
+                    (0.18, 5.0, 0.5, False),
+                    (0.18, 10.0, 0.25, False),
+                    (0.18, 10.0, 0.0, False),
+                    (0.24, 10.0, 0.5, False),
+                    (0.24, 10.0, 0.0, False),
+                    (0.18, 10.0, 0.0, True),
+                    (0.24, 10.0, 0.0, True),
+                ]
+                if h == 1.3
+                else [
+                    (0.18, 10.0, 0.5, False),
+                    (0.18, 10.0, 0.0, False),
+                    (0.18, 10.0, 0.0, True),
+                    (0.24, 10.0, 0.0, True),
+                    (0.18, 10.0, 0.5, True),
+                ]
+            )
+        ]
+        for h in a.study_h:
+            for width in (0.18, 0.24):
+                for corr in (False, True):
+                    print(
+                        f"uniform uniaxial stress, h = {h} dx, {round(width / 0.02)} across, correction={corr}: "
+                        f"die force / (sigma A) = {uniform_stress_transmission(width, corr, h):.4f}",
+                        flush=True,
+                    )
     else:
         cases = [(2, dx, mu, 0.41, a.speed, a.alpha, True) for dx in (0.04, 0.02, 0.01) for mu in (0.0, a.friction)]
         cases += [(3, dx, mu, 0.41, a.speed, a.alpha, True) for dx in (0.03, 0.02) for mu in (0.0, a.friction)]
@@ -109,9 +196,11 @@ def main(argv=None):
         cases += [(2, 0.02, 0.0, 0.41, a.speed, a.alpha, False), (3, 0.02, 0.0, 0.41, a.speed, a.alpha, False)]
     rows, curves = [], []
     t0 = time.perf_counter()
-    for dim, dx, mu, reduction, speed, alpha, ghosts in cases:
-        h_factor = 1.5 if dim == 2 else 1.3
-        row, curve = run_case(dim, dx, mu, reduction, speed, alpha, h_factor, ghosts)
+    runs = [(c, {}) for c in cases]
+    runs += [((3, 0.02, 0.0, 0.41, v, al, True), {"width": w, "correction": c, "h": h}) for h, w, v, al, c in study]
+    for (dim, dx, mu, reduction, speed, alpha, ghosts), extra in runs:
+        h_factor = extra.pop("h", 1.5 if dim == 2 else 1.3)
+        row, curve = run_case(dim, dx, mu, reduction, speed, alpha, h_factor, ghosts, **extra)
         rows.append(row)
         curves.append(curve)
         print(
@@ -123,15 +212,26 @@ def main(argv=None):
             f"penetration/dx: {row['max_penetration_dx']:+.3f}  wall {row['wall_s']} s",
             flush=True,
         )
+        if a.cylinder_study:
+            print(
+                f"   {row['across']} across, correction={row['momentum_correction']}: smoothed error at "
+                + " ".join(f"{k}: {e:+.4f}" for k, e in row["signed_err"].items())
+                + f"; max smoothed 5-40%: {row['max_err_smoothed_5_40']:.4f}",
+                flush=True,
+            )
     print(f"total wall time {time.perf_counter() - t0:.0f} s (this machine, float32)")
 
     RESULTS.mkdir(parents=True, exist_ok=True)
     tag = "upsetting_quick" if a.quick else "upsetting"
+    if a.cylinder_study:
+        tag = "upsetting_cylinder_study_h" + "_".join(f"{h:g}" for h in a.study_h)
     (RESULTS / f"{tag}.json").write_text(json.dumps({"rows": rows, "curves": curves}, indent=1))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for row, curve in zip(rows, curves):
         ax = axes[row["dim"] - 2]
         label = f"dx={row['dx']} mu={row['friction']} v={row['speed']} alpha={row['alpha']}"
+        if row["dim"] == 3:
+            label += f" {row['across']} across" + (" corrected" if row["momentum_correction"] else "")
         if not row["ghosts_and_diffusion"]:
             label += " no ghosts"
         (line,) = ax.plot(curve["reduction"], np.asarray(curve["force"]) / 1e6, label=label)

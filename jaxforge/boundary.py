@@ -76,18 +76,22 @@ def _slots(idx):
     return jnp.concatenate([idx, jnp.arange(idx.shape[0], dtype=idx.dtype)[:, None]], 1)
 
 
-def momentum(kernel, im: Images, x, idx, h, mass, rho, S, P, dies, viscosity=None):
+def momentum(kernel, im: Images, x, idx, h, mass, rho, S, P, dies, viscosity=None, correction=None):
     """Acceleration of each particle by the images ``(N, dim)``, and the force of each die's images on each
     particle ``(n_dies, N, dim)`` [N] (the die's reaction is minus its sum over particles).
 
     ``S`` and ``P`` are the particles' deviator and pressure (an image's stress is ``M S M - P I``);
-    ``viscosity=(v, c, alpha, beta)`` adds Monaghan's viscosity between a particle and approaching images.
+    ``viscosity=(v, c, alpha, beta)`` adds Monaghan's viscosity between a particle and approaching images;
+    ``correction`` is :func:`jaxforge.physics.momentum_sum`'s (an image's is ``M C M``).
     """
     n, dim = x.shape
     eye = jnp.eye(dim, dtype=S.dtype)
     xs = physics._columns(x)
-    A = physics._entries((S - P[:, None, None] * eye) / (rho**2)[:, None, None])
-    A_img = physics._entries((im.reflect @ S @ im.reflect - P[:, None, None] * eye) / (rho**2)[:, None, None])
+    T = (S - P[:, None, None] * eye) / (rho**2)[:, None, None]
+    if correction is not None:
+        T = T @ correction
+    A = physics._entries(T)
+    A_img = physics._entries(im.reflect @ T @ im.reflect)
     table = {"x": physics._columns(im.x), "A": A_img, "mass": mass, "near": _mask(im), "die": physics._columns(im.die)}
     if viscosity is not None:
         v, c, alpha, beta = viscosity
@@ -109,6 +113,21 @@ def momentum(kernel, im: Images, x, idx, h, mass, rho, S, P, dies, viscosity=Non
     sums = physics.slot_sum(_slots(idx), body, init, table)
     per_die = mass[None, :, None] * jnp.stack([jnp.stack(row, -1) for row in sums["die"]])
     return jnp.stack(sums["acc"], -1), per_die
+
+
+def moment(kernel, im: Images, x, idx, h, volume):
+    """The images' part of the moment matrix :func:`jaxforge.physics.moment_sum` ``(N, dim, dim)``."""
+    n, dim = x.shape
+    xs = physics._columns(x)
+
+    def body(b, valid):
+        valid = valid & (b["near"] > 0.0)
+        rij, _, _, g = physics._geometry(kernel, xs, b["x"], valid, h, with_w=False)
+        return physics._outer_terms(b["volume"] * valid, [-c for c in rij], g)
+
+    init = [[jnp.zeros(n, x.dtype)] * dim for _ in range(dim)]
+    table = {"x": physics._columns(im.x), "volume": volume, "near": _mask(im)}
+    return physics._matrix(physics.slot_sum(_slots(idx), body, init, table))
 
 
 def rates(kernel, im: Images, x, idx, h, v, mass, volume, dies):

@@ -72,6 +72,10 @@ class Config:
             (:mod:`jaxforge.boundary`); not combined with ``gradient_correction``.
         density_diffusion: Molteni-Colagrossi density diffusion of strength ``Params.delta``
             (:func:`jaxforge.boundary.density_diffusion`), against the continuity equation's checkerboard mode.
+        momentum_correction: the stress divergence with kernel gradients corrected by the moment matrix
+            (:func:`jaxforge.physics.momentum_sum`'s ``correction``, die images included), so that particles
+            with cut-off kernels at a free surface carry their share of the stress; not combined with
+            ``track_energy``.
         track_energy: accumulate each particle's plastic work and the work done against artificial viscosity
             and stress, contact damping and friction in ``state.fields`` (:mod:`jaxforge.energy`); off, none of
             it is computed or stored.
@@ -91,6 +95,7 @@ class Config:
     track_energy: bool = False
     die_ghosts: bool = False
     density_diffusion: bool = False
+    momentum_correction: bool = False
 
     def __post_init__(self):
         if self.dim not in (2, 3):
@@ -116,6 +121,8 @@ class Config:
             raise ValueError("die_ghosts needs at least one die")
         if self.die_ghosts and self.track_energy:
             raise ValueError("track_energy does not account for the work of die ghosts; switch one off")
+        if self.momentum_correction and self.track_energy:
+            raise ValueError("track_energy does not account for momentum_correction; switch one off")
         bad = [f for f in self.save_fields if f not in SAVEABLE_FIELDS]
         if bad:
             raise ValueError(f"unknown save_fields {bad}; known fields: {list(SAVEABLE_FIELDS)}")

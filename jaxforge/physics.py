@@ -383,17 +383,45 @@ def momentum(p: Pairs, mass, rho, sigma, pi=None, R=None, fn=None):
     return jnp.stack([jnp.sum(t, 1) for t in terms], -1)
 
 
-def momentum_sum(kernel, x, idx, h, mass, rho, sigma, viscosity=None, art_stress=None):
+def moment_sum(kernel, x, idx, h, volume):
+    """The moment matrix ``M_a = sum_b V_b (x_b - x_a) (x) grad_a W_ab`` of :func:`gradient_correction`
+    ``(N, dim, dim)``, summed slot by slot (:func:`slot_sum`)."""
+    n, dim = x.shape
+    xs = _columns(x)
+
+    def body(b, valid):
+        rij, _, _, g = _geometry(kernel, xs, b["x"], valid, h, with_w=False)
+        return _outer_terms(b["volume"] * valid, [-c for c in rij], g)
+
+    return _matrix(
+        slot_sum(idx, body, [[jnp.zeros(n, x.dtype)] * dim for _ in range(dim)], {"x": xs, "volume": volume})
+    )
+
+
+def stress_correction(M, min_det: float = 0.1):
+    """``M_a^-T`` ``(N, dim, dim)`` for :func:`momentum_sum`'s ``correction`` from the moment matrices ``M``
+    (:func:`moment_sum`); the identity where ``det M_a <= min_det``."""
+    return jnp.swapaxes(_inverse_or_identity(M, min_det), -1, -2)
+
+
+def momentum_sum(kernel, x, idx, h, mass, rho, sigma, viscosity=None, art_stress=None, correction=None):
     """:func:`momentum` on the geometry of :func:`pairs`, summed slot by slot (:func:`symmetric_slot_sum`: ``idx``
     is a symmetric list).
 
     ``viscosity=(v, c, alpha, beta)`` adds :func:`artificial_viscosity` with velocities ``v`` and sound speeds
     ``c``; ``art_stress=(R, w_dx, n)`` adds the artificial stress ``R`` with ``f_ab^n = (W_ab / w_dx)^n``. The
     kernel value ``W`` is evaluated only for the artificial stress.
+
+    ``correction`` ``(N, dim, dim)`` (:func:`stress_correction`) replaces each particle's ``sigma_a / rho_a^2``
+    by ``sigma_a / rho_a^2 M_a^-T``: every pair's stress term then uses both particles' corrected kernel
+    gradients (Bonet & Lok 1999). The pair force stays antisymmetric, so momentum is conserved. Without it, a
+    uniform stress is carried across a plane as ``sigma M``, and columns of particles with cut-off kernels (at
+    a free surface) carry less than their share.
     """
     n, dim = x.shape
     xs = _columns(x)
-    A = _entries(sigma / (rho**2)[:, None, None])
+    T = sigma / (rho**2)[:, None, None]
+    A = _entries(T if correction is None else T @ correction)
     table = {"x": xs, "A": A, "mass": mass}
     shared = {"h": h}
     if viscosity is not None:

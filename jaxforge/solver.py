@@ -71,10 +71,11 @@ def _material_columns(params: Params, material_id):
     return Material(*(c[material_id] for c in m))
 
 
-def internal_acceleration(config: Config, params: Params, state: State, idx):
+def internal_acceleration(config: Config, params: Params, state: State, idx, correction=None):
     """Stress divergence (with artificial viscosity and stress when switched on), summed slot by slot
-    (:func:`physics.momentum_sum`), the pair data :func:`physics.pairs` at ``state`` and the material columns.
-    The pair data are for callers that need them (energy accounting); under ``jit`` they are computed only then.
+    (:func:`physics.momentum_sum`, with its ``correction``), the pair data :func:`physics.pairs` at ``state``
+    and the material columns. The pair data are for callers that need them (energy accounting); under ``jit``
+    they are computed only then.
     """
     kernel = get_kernel(config.kernel)
     mat = _material_columns(params, state.material_id)
@@ -87,7 +88,9 @@ def internal_acceleration(config: Config, params: Params, state: State, idx):
     if config.artificial_stress:
         R = physics.artificial_stress(sigma, state.rho, params.art_eps)
         art_stress = (R, kernel.w(params.dx, params.h, config.dim), params.art_n)
-    acc = physics.momentum_sum(kernel, state.x, idx, params.h, state.mass, state.rho, sigma, viscosity, art_stress)
+    acc = physics.momentum_sum(
+        kernel, state.x, idx, params.h, state.mass, state.rho, sigma, viscosity, art_stress, correction
+    )
     return acc, p, mat
 
 
@@ -222,16 +225,27 @@ def make_step(config: Config, *, update_neighbors: bool = True) -> Callable:
     return step
 
 
+def _kernel_correction(config: Config, params: Params, state: State, idx, images=None):
+    """:func:`physics.stress_correction` of the moment matrices at ``state``, die images included."""
+    kernel, volume = get_kernel(config.kernel), state.mass / state.rho
+    M = physics.moment_sum(kernel, state.x, idx, params.h, volume)
+    if config.die_ghosts:
+        M = M + boundary.moment(kernel, images, state.x, idx, params.h, volume)
+    return physics.stress_correction(M)
+
+
 def _total_acceleration(config: Config, params: Params, state: State, idx, images=None):
     """Internal, contact and gravity acceleration, with the pair data, material columns and contact result.
     With ``Config.die_ghosts`` the die images (:func:`boundary.images` at ``state``) act too; the step passes
-    the ``images`` it also uses for the rates."""
-    acc, p, mat = internal_acceleration(config, params, state, idx)
+    the ``images`` it also uses for the rates. With ``Config.momentum_correction`` the stress divergence uses
+    the corrected kernel gradients."""
+    if config.die_ghosts and images is None:
+        images = boundary.images(config, state.x, params.h, state.dies)
+    correction = _kernel_correction(config, params, state, idx, images) if config.momentum_correction else None
+    acc, p, mat = internal_acceleration(config, params, state, idx, correction)
     c_l = p_wave_speed(mat.K, mat.G, mat.rho0)
     image_force = None
     if config.die_ghosts:
-        if images is None:
-            images = boundary.images(config, state.x, params.h, state.dies)
         viscosity = None
         if config.artificial_viscosity:
             viscosity = (state.v, sound_speed(mat.K, mat.rho0), params.alpha, params.beta)
@@ -247,6 +261,7 @@ def _total_acceleration(config: Config, params: Params, state: State, idx, image
             pressure(state.rho, mat.K, mat.rho0),
             state.dies,
             viscosity,
+            correction,
         )
         acc = acc + acc_img
     contact = die_contact(config, params, state.x, state.v, state.mass, c_l, state.dies, image_force=image_force)

@@ -12,18 +12,43 @@ Measured choices and the physics behind each:
   next to the dies alternate between tension and compression (the kernel is cut off at the die, and the
   continuity equation's checkerboard mode carries pressure noise of the order of the yield stress); beyond
   about 22 % reduction the tensile rows pair into columns and the force drops 5-15 %.
-* ``alpha = 0.5`` at 10 m/s: the artificial viscosity adds a viscous stress of order ``rho alpha c0 h v / H``,
-  about 1 % of the flow stress here (measured +7 % at 20 m/s with the images, whose pairs add viscosity at
-  the dies; see ``experiments/upsetting.py``). ``h = 1.5 dx`` in 2D.
+* Plane strain: ``alpha = 0.5`` at 10 m/s, ``h = 1.5 dx``. The artificial viscosity adds a viscous stress of
+  order ``rho alpha c0 h v / H``: doubling ``alpha`` adds 5.8 % to the force, doubling the speed 8 %
+  (``experiments/upsetting.py``). Without viscosity the block's flow bands beyond 20 % (-26 % at 40 %).
 * Reference: plane strain uses GUIDE.md's rigid-plastic curve; the homogeneous elastic-plastic solution of
   the same model (``plane_strain_force(elastic=True)``) differs from it by 0.05 % once yielded at these moduli.
   The 3D reference uses the cross-section the particles actually occupy.
 * Window: from 5 % reduction (the ramp ends at 0.8 % and the ringing of the onset of yield decays over the
-  next few per cent) to 40 % (the die stops at 41 % and the force collapses). The 3D cylinder (``slow``) is
-  9 particles across and 6 high; frictionless it is within 2.4 % of the reference to 20 % reduction but
-  4.5 % high near 40 %, so its 3 % is asserted to 20 % only (measured in ``experiments/upsetting.py``).
-  At 6 particles across its force is 5-7 % low below 10 % reduction: the particles at its side carry less
-  than their share of the load (their kernel is cut off), and at 6 across most particles are at the side.
+  next few per cent) to 40 % (the die stops at 41 % and the force collapses).
+* The 3D cylinder (``slow``; 9 particles across, 6 high, dx 0.02 m) is run with ``momentum_correction``,
+  ``h = 1.5 dx`` and no artificial viscosity (``alpha = 0``): within 2.0 % of the reference from 5 to 40 %
+  (``python experiments/upsetting.py --cylinder-study``). With the plane-strain settings instead (no
+  correction, ``alpha = 0.5``, ``h = 1.3 dx``) it was 2.4 % to 20 % and 4.5 % high near 40 %, the sum of two
+  numerical errors of opposite sign, measured apart at 9 across:
+
+  - Free surface: without the correction, the columns of particles at the side, whose kernels are cut off,
+    carry less than their share of the stress. A uniform uniaxial stress reaches the dies as 0.881 sigma A
+    (0.899 at 12 across; the lattice sum of ``m_a m_b (1/rho_a^2 + 1/rho_b^2) dW/dz`` across a plane), and
+    the run without viscosity is 8.0-8.5 % low, flat in reduction (6.2-6.5 % at 12 across: it scales as
+    1 / diameter). The correction (``sigma_a / rho_a^2`` times ``M_a^-T``, the inverse moment matrix,
+    images included) carries that stress in full (1.0000).
+  - Artificial viscosity: Monaghan's term adds a viscous stress of order ``alpha rho c0 h v / H``. It grows
+    as the height shrinks at constant die speed, and is linear in ``alpha v`` (``alpha = 0.25`` and 5 m/s give
+    the same curve). At ``alpha = 0.5`` and 10 m/s it adds 7.3 % at 5 % reduction and 12.7 % at 40 %
+    (affine-lattice estimate: 6.6 % and 13.5 %). The cylinder needs no viscosity: without it the run is
+    stable, quasi-static and its force smooth.
+
+  The stress field itself is right (the interior sigma_zz within 1 % of the hardened flow stress, sigma_rr
+  within 1 % of zero, pressure sigma/3), the die force equals the force carried across the mid-plane to 0.1 %,
+  and the cylinder does not barrel (its outer radius differs by less than 0.05 dx between the die faces and
+  mid-height up to 20 %). With the correction the remaining error, averaged over two wave transits, is
+  +1.2 to +1.9 % at both 9 and 12 across: it no longer depends on the diameter. Its cause is not established;
+  at ``h = 1.3 dx`` it is +2.6 to +3.4 % up to 35 %, of which the lattice's disorder and the side particles'
+  higher pressure, both weighted by the correction, make about 1 % and 2 %. Without viscosity single steps
+  jump when a particle's neighbourhood changes: at 12 across one step is 7.3 % high (9 across: none above
+  2.0 %). The plane-strain block's 2.1 % is the same cancellation as the cylinder's: its side deficit is about
+  -5 % (-5.2 % at 5 % reduction without viscosity), which the viscosity makes up.
+* The cylinder with friction (``slow``) keeps the plane-strain settings (``alpha = 0.5``, ``h = 1.3 dx``).
 * At dx 0.01 m (400 particles, ``experiments/upsetting.py``) the plane-strain block stays within 1.1 % to
   20 % reduction, but beyond about 25 % it develops diagonal bands and the force falls by up to 25 %.
 * Friction ``mu = 0.2``: within 10 % of the slab-method curve, which itself is an approximation (+-5-10 %).
@@ -33,22 +58,32 @@ Measured choices and the physics behind each:
 
 import functools
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import jaxforge as jf
+from jaxforge import boundary, lattice, physics, solver
+from jaxforge.kernels import get_kernel
 from jaxforge.scenes.upsetting import axisymmetric_force, plane_strain_force, slab_force
 
 WINDOW = (0.05, 0.40)
 
 
+# The frictionless cylinder's numerics (see the module docstring): corrected stress divergence, h = 1.5 dx,
+# no artificial viscosity.
+CYLINDER = (("momentum_correction", True), ("h_factor", 1.5), ("alpha", 0.0))
+
+
 @functools.lru_cache(maxsize=None)
-def _run(dim, friction):
+def _run(dim, friction, options=()):
     kw = dict(dx=0.02, speed=10.0, alpha=0.5, reduction=0.41, friction=friction)
     if dim == 2:
         kw["h_factor"] = 1.5
     else:
         kw.update(width=0.18, height=0.12)
+    kw.update(options)
     s = jf.build_scene(f"upsetting-{dim}d", **kw)
     r = jf.simulate(s.config, s.params, s.state, n_steps=s.n_steps, save_every=s.save_every)
     tr = r.trajectory
@@ -118,11 +153,54 @@ def test_plane_strain_with_friction_matches_slab_method():
     assert np.mean(f_up[sel]) > 1.03 * np.mean(np.interp(stroke[sel], stroke0, f0))
 
 
+def test_uniform_stress_reaches_the_dies_in_full_only_with_the_momentum_correction():
+    # The 9-across cylinder at h = 1.5 dx under the uniform uniaxial stress sigma_zz = -sigma_y: the upper die's
+    # force (its images'; the contact springs are slack at t = 0) must be sigma A. Without the correction the
+    # columns at the free surface, whose kernels are cut off, carry less than their share: 0.880 of sigma A
+    # (0.881 at h = 1.3 dx, 0.898 at 12 across), as the lattice sum predicts.
+    s = jf.build_scene("upsetting-3d", dx=0.02, width=0.18, height=0.12, h_factor=1.5)
+    sy = float(s.params.material.sigma_y[0])
+    st, h = s.state, s.params.h
+    S = jnp.broadcast_to(sy * jnp.diag(jnp.array([1 / 3, 1 / 3, -2 / 3])), st.S.shape)
+    P = jnp.full_like(st.rho, sy / 3)
+    idx = solver.allocate_neighbors(s.config, st).idx
+    kernel = get_kernel(s.config.kernel)
+
+    @jax.jit
+    def upper_die_force(x):
+        im = boundary.images(s.config, x, h, st.dies)
+        volume = st.mass / st.rho
+        M = physics.moment_sum(kernel, x, idx, h, volume) + boundary.moment(kernel, im, x, idx, h, volume)
+        return [
+            -boundary.momentum(kernel, im, x, idx, h, st.mass, st.rho, S, P, st.dies, None, C)[1][1, :, 2].sum()
+            for C in (None, physics.stress_correction(M))
+        ]
+
+    plain, corrected = (float(f) / (sy * np.pi * s.info["width_lattice"] ** 2 / 4) for f in upper_die_force(st.x))
+    assert plain < 0.9
+    assert abs(corrected - 1.0) < 1e-3
+
+
+def test_momentum_correction_conserves_momentum():
+    x = jnp.asarray(lattice.cylinder((0.0, 0.0, 0.0), 0.05, 0.06, 0.02))
+    n = x.shape[0]
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(n, 3, 3))
+    sigma = jnp.asarray(1e6 * (A + np.swapaxes(A, 1, 2)))
+    mass, rho = jnp.full(n, 2.0), jnp.full(n, 2700.0) * (1 + 0.01 * jnp.asarray(rng.normal(size=n)))
+    kernel, h = get_kernel("wendland_c2"), 0.03
+    idx = jnp.asarray([[j for j in range(n) if j != i] for i in range(n)])
+    C = physics.stress_correction(physics.moment_sum(kernel, x, idx, h, mass / rho))
+    assert float(jnp.max(jnp.abs(C - jnp.eye(3)))) > 0.1  # the surface particles are corrected
+    f = mass[:, None] * physics.momentum_sum(kernel, x, idx, h, mass, rho, sigma, correction=C)
+    assert float(jnp.max(jnp.abs(f.sum(0)))) < 1e-5 * float(jnp.abs(f).sum())
+
+
 @pytest.mark.slow
 def test_cylinder_frictionless_matches_analytic():
-    s, r, stroke, f_up, f_low = _run(3, 0.0)
+    s, r, stroke, f_up, f_low = _run(3, 0.0, CYLINDER)
     ref = axisymmetric_force(jf.al6061(), s.info["width_lattice"], s.info["height"], stroke)
-    sel = _check_common(s, r, stroke, f_up, f_low, ref) & (stroke / s.info["height"] <= 0.20)
+    sel = _check_common(s, r, stroke, f_up, f_low, ref)
     assert np.max(np.abs(f_up[sel] / ref[sel] - 1.0)) < 0.03
 
 

@@ -33,6 +33,7 @@ def upsetting_setup(
     alpha: float = 1.0,
     die_ghosts: bool = True,
     density_diffusion: bool = True,
+    momentum_correction: bool = False,
 ) -> Setup:
     """Block ``width x height`` (2D) or cylinder of diameter ``width`` and ``height`` (3D) between flat dies;
     the upper die moves down at ``speed`` until the height is reduced by the fraction ``reduction``.
@@ -40,6 +41,10 @@ def upsetting_setup(
     ``die_ghosts`` and ``density_diffusion`` (:mod:`jaxforge.boundary`) keep the stress field smooth next to
     the dies: without them the rows next to a die alternate between tension and compression, the tensile
     ones pair into columns beyond about 22 % reduction and the force drops 5-15 %.
+
+    ``momentum_correction`` (``Config.momentum_correction``) lets the particles at a free surface, whose kernels
+    are cut off, carry their full share of the stress: without it a cylinder 9 particles across transmits a
+    uniform stress to the dies as 0.88 of ``sigma A``.
 
     ``alpha`` is the artificial-viscosity coefficient. Its viscous stress, of order ``rho alpha c0 h v / H``,
     raises the force above the quasi-static one by several per cent at 20 m/s with ``alpha = 1``.
@@ -73,6 +78,7 @@ def upsetting_setup(
         kernel=kernel,
         die_ghosts=die_ghosts,
         density_diffusion=density_diffusion,
+        momentum_correction=momentum_correction,
     )
     c_l = float(p_wave_speed(material.K, material.G, material.rho0))
     dt = scene_dt(material, h, dx, speed=speed)
@@ -187,6 +193,7 @@ def slab_force(material: Material, dim: int, width: float, height: float, stroke
     alpha=Parameter(1.0, "1", "artificial viscosity coefficient", 0.0, 5.0),
     die_ghosts=Parameter(True, "", "mirror images of the particles across the dies (full kernel at the dies)"),
     density_diffusion=Parameter(True, "", "density diffusion against the pressure checkerboard"),
+    momentum_correction=Parameter(False, "", "stress divergence with corrected kernel gradients (free surfaces)"),
 )
 def _upsetting_2d(**kw) -> Setup:
     return upsetting_setup(dim=2, material=al6061(), **kw)
@@ -206,6 +213,7 @@ def _upsetting_2d(**kw) -> Setup:
     alpha=Parameter(1.0, "1", "artificial viscosity coefficient", 0.0, 5.0),
     die_ghosts=Parameter(True, "", "mirror images of the particles across the dies (full kernel at the dies)"),
     density_diffusion=Parameter(True, "", "density diffusion against the pressure checkerboard"),
+    momentum_correction=Parameter(False, "", "stress divergence with corrected kernel gradients (free surfaces)"),
 )
 def _upsetting_3d(**kw) -> Setup:
     return upsetting_setup(dim=3, material=al6061(), **kw)
