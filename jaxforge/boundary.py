@@ -88,10 +88,11 @@ def momentum(kernel, im: Images, x, idx, h, mass, rho, S, P, dies, viscosity=Non
     eye = jnp.eye(dim, dtype=S.dtype)
     xs = physics._columns(x)
     T = (S - P[:, None, None] * eye) / (rho**2)[:, None, None]
+    T_img = (im.reflect @ S @ im.reflect - P[:, None, None] * eye) / (rho**2)[:, None, None]
     if correction is not None:
-        T = T @ correction
+        T, T_img = T @ correction, T_img @ im.reflect @ correction @ im.reflect
     A = physics._entries(T)
-    A_img = physics._entries(im.reflect @ T @ im.reflect)
+    A_img = physics._entries(T_img)
     table = {"x": physics._columns(im.x), "A": A_img, "mass": mass, "near": _mask(im), "die": physics._columns(im.die)}
     if viscosity is not None:
         v, c, alpha, beta = viscosity
