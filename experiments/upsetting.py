@@ -101,6 +101,30 @@ def run_case(dim, dx, friction, reduction, speed, alpha, h_factor, ghosts=True, 
 STUDY_POINTS = (0.05, 0.1, 0.2, 0.3, 0.4)
 
 
+def viscous_excess_estimate(reduction, *, dx=0.02, h_factor=1.3, height=0.12, speed=10.0, alpha=0.5):
+    """Monaghan's viscous stress ``sigma_zz - sigma_rr`` over ``sigma_y`` on a cubic lattice compressed affinely
+    (volume kept) to ``reduction`` at the strain rate ``speed / H``: the virial ``(1/2V) sum_b f_ab (x) r_ba``
+    of the viscous pair forces ``f_ab = -m_a m_b Pi_ab grad_a W_ab``. The free surface makes the solid carry
+    ``-sigma_rr``, so this is the viscosity's share of the die force in frictionless upsetting."""
+    from jaxforge.kernels import get_kernel
+
+    mat = jf.al6061()
+    rho, K, sy = float(mat.rho0), float(mat.K), float(mat.sigma_y)
+    c, h = np.sqrt(K / rho), h_factor * dx
+    s = dx * np.array([1 / np.sqrt(1 - reduction)] * 2 + [1 - reduction])
+    grid = np.stack(np.meshgrid(*[np.arange(-6, 7)] * 3, indexing="ij"), -1).reshape(-1, 3) * s
+    r_ab = grid[np.any(grid != 0, 1)]  # x_a - x_b for the particle a at the origin
+    r = np.linalg.norm(r_ab, axis=1)
+    rate = speed / (height * (1 - reduction))
+    vr = np.einsum("ni,ij,nj->n", r_ab, np.diag([0.5 * rate, 0.5 * rate, -rate]), r_ab)  # (v_a - v_b) . r_ab
+    pi = np.where(vr < 0, -alpha * c * h * vr / (r**2 + 0.01 * h**2) / rho, 0.0)
+    dw = np.asarray(get_kernel("wendland_c2").dw(r, h, 3))
+    volume = np.prod(s)
+    # f_ab (x) r_ba / (2 V) with f_ab = -m^2 Pi dW/dr r_ab / r and r_ba = -r_ab.
+    sigma = rho**2 * volume / 2 * np.einsum("n,ni,nj->ij", pi * dw / r, r_ab, r_ab)
+    return float((sigma[0, 0] - sigma[2, 2]) / sy)
+
+
 def uniform_stress_transmission(width, correction, h_factor, dx=0.02):
     """Upper die force over ``sigma A`` for the cylinder under a uniform uniaxial stress ``sigma = sigma_y``
     (see ``tests/test_upsetting.py``): exactly 1 in the continuum."""
@@ -179,6 +203,11 @@ def main(argv=None):
                 ]
             )
         ]
+        print(
+            "viscous excess estimate (alpha 0.5, 10 m/s, h 1.3 dx, 9 across): "
+            + " ".join(f"{r:.2f}: {viscous_excess_estimate(r):+.4f}" for r in STUDY_POINTS),
+            flush=True,
+        )
         for h in a.study_h:
             for width in (0.18, 0.24):
                 for corr in (False, True):

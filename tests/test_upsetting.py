@@ -34,9 +34,9 @@ Measured choices and the physics behind each:
     images included) carries that stress in full (1.0000).
   - Artificial viscosity: Monaghan's term adds a viscous stress of order ``alpha rho c0 h v / H``. It grows
     as the height shrinks at constant die speed, and is linear in ``alpha v`` (``alpha = 0.25`` and 5 m/s give
-    the same curve). At ``alpha = 0.5`` and 10 m/s it adds 7.3 % at 5 % reduction and 12.7 % at 40 %
-    (affine-lattice estimate: 6.6 % and 13.5 %). The cylinder needs no viscosity: without it the run is
-    stable, quasi-static and its force smooth.
+    the same curve to 0.4 %). At ``alpha = 0.5`` and 10 m/s it adds 7.5 % at 5 % reduction and 12.6 % at 40 %
+    (a virial sum on the affinely compressed lattice: 5.9 % and 12.8 %). The cylinder needs no viscosity:
+    without it the run is stable, quasi-static and its force smooth.
 
   The stress field itself is right (the interior sigma_zz within 1 % of the hardened flow stress, sigma_rr
   within 1 % of zero, pressure sigma/3), the die force equals the force carried across the mid-plane to 0.1 %,
