@@ -385,17 +385,16 @@ def momentum(p: Pairs, mass, rho, sigma, pi=None, R=None, fn=None):
 
 def moment_sum(kernel, x, idx, h, volume):
     """The moment matrix ``M_a = sum_b V_b (x_b - x_a) (x) grad_a W_ab`` of :func:`gradient_correction`
-    ``(N, dim, dim)``, summed slot by slot (:func:`slot_sum`)."""
+    ``(N, dim, dim)``, summed slot by slot (:func:`symmetric_slot_sum`: ``idx`` is a symmetric list)."""
     n, dim = x.shape
-    xs = _columns(x)
 
-    def body(b, valid):
-        rij, _, _, g = _geometry(kernel, xs, b["x"], valid, h, with_w=False)
-        return _outer_terms(b["volume"] * valid, [-c for c in rij], g)
+    def pair(a, b, rij, r, valid, s):
+        _, g = _kernel_terms(kernel, rij, r, valid, s["h"], with_w=False)
+        # Swapping the roles negates both r_ab and g: the other particle's term has the same products.
+        return tuple(_outer_terms(nbr["volume"] * valid, [-c for c in rij], g) for nbr in (b, a))
 
-    return _matrix(
-        slot_sum(idx, body, [[jnp.zeros(n, x.dtype)] * dim for _ in range(dim)], {"x": xs, "volume": volume})
-    )
+    init = [[jnp.zeros(n, x.dtype)] * dim for _ in range(dim)]
+    return _matrix(symmetric_slot_sum(idx, pair, init, {"x": _columns(x), "volume": volume}, {"h": h}))
 
 
 def stress_correction(M, min_det: float = 0.1):

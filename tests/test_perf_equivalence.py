@@ -190,8 +190,8 @@ def _plain_slot_sum(idx, pair, init, table, shared):
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_symmetric_reverse_mode_equals_plain_reverse_mode(dim, monkeypatch):
-    """Values and gradients of ``momentum_sum`` (viscosity and artificial stress on) and ``rate_sums`` (with the
-    moment matrix) with respect to positions, velocities, stresses, densities, sound speeds, masses,
+    """Values and gradients of ``momentum_sum`` (viscosity and artificial stress on), ``rate_sums`` (with the
+    moment matrix) and ``moment_sum`` with respect to positions, velocities, stresses, densities, sound speeds, masses,
     artificial stresses and the shared ``h``, ``alpha``, ``beta``, ``W(dx)`` and ``n``, under a loss with
     random weights (so every particle's cotangent differs), on a symmetric list whose rows have different
     neighbour counts and padding slots."""
@@ -202,14 +202,15 @@ def test_symmetric_reverse_mode_equals_plain_reverse_mode(dim, monkeypatch):
         assert all(a in rows[b] for a in range(n) for b in rows[a]), "the test list must be symmetric"
         assert len({len(r) for r in rows}) > 1 and np.all(np.asarray(idx)[:, -1] == n)
         rng = np.random.default_rng(dim)
-        weights = [jnp.asarray(rng.normal(size=s)) for s in ((n, dim), (n, dim, dim), (n,))]
+        weights = [jnp.asarray(rng.normal(size=s)) for s in ((n, dim), (n, dim, dim), (n,), (n, dim, dim))]
         params = (jnp.asarray(h), jnp.asarray(1.0), jnp.asarray(2.0), jnp.asarray(w_dx), jnp.asarray(4.0))
 
         def loss(x, v, sigma, rho, c, m, R, params):
             h, alpha, beta, w_dx, art_n = params
             acc = physics.momentum_sum(kernel, x, idx, h, m, rho, sigma, (v, c, alpha, beta), (R, w_dx, art_n))
             L, drho = physics.rate_sums(kernel, x, idx, h, v, m, m / rho, correction=True)
-            return sum(jnp.sum(w * t) for w, t in zip(weights, (acc, L, drho)))
+            M = physics.moment_sum(kernel, x, idx, h, m / rho)
+            return sum(jnp.sum(w * t) for w, t in zip(weights, (acc, L, drho, M)))
 
         def value_and_grad():
             f = jax.jit(jax.value_and_grad(loss, argnums=tuple(range(8))))
