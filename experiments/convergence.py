@@ -153,14 +153,15 @@ CASES = {
         quick={"reduction": 0.11},
     ),
     # The plate and press-2d rows come from the run on the engine of commit b603cc7 (plain discretisation);
-    # the plate scene now uses the corrected velocity gradient by default, which this case pins off.
+    # the plate scene now uses the corrected velocity gradient and stress divergence by default, which this
+    # case pins off.
     "plate": Case(
         "plate",
         "oscillating-plate",
         0.02,
         (4, 6, 8),
         dict.fromkeys(FACTORS, (4, 6)),
-        {"periods": 0.8, "gradient_correction": False},
+        {"periods": 0.8, "gradient_correction": False, "momentum_correction": False},
         viscosity=True,
         stress=True,
         window=None,
@@ -361,6 +362,7 @@ def run_one(case: Case, setting: Setting, n: int, quick: bool = False) -> dict:
         "die_ghosts": setup.config.die_ghosts,
         "density_diffusion": setup.config.density_diffusion,
         "gradient_correction": setup.config.gradient_correction,
+        "momentum_correction": setup.config.momentum_correction,
         "particles": int(setup.state.x.shape[0]),
         "reference": False,
     }

@@ -28,7 +28,13 @@ from jaxforge.scenes.validation import zero_crossings
 RESULTS = pathlib.Path(__file__).parent / "results"
 
 
-def run_plate(layers: int, periods: float, artificial_stress: bool, gradient_correction: bool = True) -> dict:
+def run_plate(
+    layers: int,
+    periods: float,
+    artificial_stress: bool,
+    gradient_correction: bool = True,
+    momentum_correction: bool = True,
+) -> dict:
     thickness = 0.02
     s = jf.build_scene(
         "oscillating-plate",
@@ -36,6 +42,7 @@ def run_plate(layers: int, periods: float, artificial_stress: bool, gradient_cor
         periods=periods,
         artificial_stress=artificial_stress,
         gradient_correction=gradient_correction,
+        momentum_correction=momentum_correction,
     )
     t0 = time.perf_counter()
     r = jf.simulate(s.config, s.params, s.state, n_steps=s.n_steps, save_every=s.save_every, chunk_saves=10_000)
@@ -78,11 +85,21 @@ def main():
     ap.add_argument("--periods", type=float, default=0.8, help="run length in thin-plate periods")
     ap.add_argument("--no-artificial-stress", action="store_true", help="switch artificial stress off")
     ap.add_argument("--no-gradient-correction", action="store_true", help="plain SPH velocity gradient")
+    ap.add_argument("--no-momentum-correction", action="store_true", help="plain SPH stress divergence")
     ap.add_argument("--tag", default="", help="suffix of the output file names")
     ap.add_argument("--quick", action="store_true", help="smoke mode: 4 layers, 0.8 periods")
     args = ap.parse_args()
     layers = [4] if args.quick else args.layers
-    rows = [run_plate(n, args.periods, not args.no_artificial_stress, not args.no_gradient_correction) for n in layers]
+    rows = [
+        run_plate(
+            n,
+            args.periods,
+            not args.no_artificial_stress,
+            not args.no_gradient_correction,
+            not args.no_momentum_correction,
+        )
+        for n in layers
+    ]
     t_th = rows[0]["period_theory"]
     print(f"thin-plate theory T = {t_th:.4f} s; Gray et al. (2001) SPH: 0.283-0.285 s")
     print("layers   dx[m]      N  steps   T(2 t1)[s]  err     T(t3-t1)[s]  KE(t1)/KE0  amp/amp_th  wall[s]")
@@ -98,6 +115,7 @@ def main():
         "period_theory": t_th,
         "artificial_stress": not args.no_artificial_stress,
         "gradient_correction": not args.no_gradient_correction,
+        "momentum_correction": not args.no_momentum_correction,
         "runs": rows,
     }
     done = [r for r in rows if "period_half" in r]

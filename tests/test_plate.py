@@ -1,23 +1,17 @@
-"""Oscillating cantilever plate (Gray et al. 2001) at a test resolution of 4 particle layers through the
-thickness, elastic, artificial stress on.
+"""Oscillating cantilever plate (Gray et al. 2001) at 10 particle layers through the thickness, elastic,
+artificial stress on, with the scene's corrected velocity gradient and corrected stress divergence.
 
-What holds at any resolution and is asserted here:
-
+* The period is within 10 % above thin-plate theory (T = 0.2541 s): 10 layers give +8.0 %
+  (``experiments/oscillating_plate.py``: +32.7, +15.8, +10.4, +8.0, +6.7, +5.0 % at 4, 6, 8, 10, 12, 16
+  layers, extrapolating linearly to -0.2 %). Without the corrected stress divergence the particles within
+  2h of the free surfaces, with cut-off kernels, carry less than their share of the bending stress and
+  10 layers give +15 %.
+* Thin-plate (Euler-Bernoulli) theory bounds the frequency from above: shear deformation and rotary
+  inertia, which it neglects, only lower it (Rayleigh's principle), and a clamp of finite stiffness lowers
+  it further; so the period is at least the theory's.
 * The clamp holds: clamped particles never move.
 * The plate is a conservative elastic system (only a weak artificial viscosity, alpha = 0.1, beta = 0):
   when the tip comes back through its rest position the strain energy has returned to kinetic energy.
-* Thin-plate (Euler-Bernoulli) theory bounds the frequency from above: shear deformation and rotary
-  inertia, which it neglects, only lower it (Rayleigh's principle), and a clamp of finite stiffness lowers
-  it further; so the period is at least the theory's T = 0.2541 s.
-
-The period within 10 % of theory is NOT reached at this resolution: 4 layers give T = 0.355 s (+40 %),
-with the corrected velocity gradient the scene uses. A plate a few particles thick is too soft in SPH: the
-error falls at first order with the spacing (6, 8, 10, 12, 16, 20 layers: +24 %, +18 %, +15 %, +13 %, +10.9 %,
-+9.5 %), and a linear extrapolation from 12 and 16 layers gives 0.265 s (+4 %) (``experiments/oscillating_plate.py``,
-``experiments/results/plate.json`` and ``plate_20.json``). The softness comes from the truncated kernel of the particles
-within ~2h of the free surfaces, which carry the bending stress. The rest of the gap to theory is the
-physics thin-plate theory leaves out (shear deformation and rotary inertia, about +1 % at L/H = 10 by
-Timoshenko beam theory) and the compliance of a clamp made of particles.
 """
 
 import numpy as np
@@ -26,12 +20,12 @@ import pytest
 import jaxforge as jf
 from jaxforge.scenes.validation import zero_crossings
 
-LAYERS = 4
+LAYERS = 10
 
 
 @pytest.fixture(scope="module")
 def run():
-    s = jf.build_scene("oscillating-plate", dx=0.02 / LAYERS, periods=0.75, saves_per_period=40)
+    s = jf.build_scene("oscillating-plate", dx=0.02 / LAYERS, periods=0.6, saves_per_period=40)
     r = jf.simulate(s.config, s.params, s.state, n_steps=s.n_steps, save_every=s.save_every, chunk_saves=100)
     return s, r
 
@@ -68,11 +62,11 @@ def test_energy_returns_at_the_rest_position(run):
     assert 0.9 < ke / ke0 < 1.01
 
 
-def test_period_not_below_thin_plate_theory(run):
+def test_period_within_ten_percent_above_thin_plate_theory(run):
     s, r = run
     t, y = _tip(s, r)
     # Released from rest position with the mode's velocity: the tip is back there after half a period.
     period = 2.0 * zero_crossings(t, y)[0]
-    assert period > s.info["period_theory"]
+    assert s.info["period_theory"] < period < 1.1 * s.info["period_theory"]
     # The tip first swings up (the initial velocity is +y).
     assert y[: len(y) // 4].min() > -1e-6

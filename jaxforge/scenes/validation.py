@@ -8,6 +8,8 @@ Choices the references leave open, made here:
   ``clamp_layers`` columns behind the root ``x = 0``; ``clamp_layers`` defaults to the kernel support
   (``2h``) so that the first free particles see a full neighbourhood. The free length ``x in [0, L]`` gets
   Gray's initial velocity ``v_y = V_f c0 f(x) / f(L)`` from the first cantilever mode ``f`` (kL = 1.875).
+  The velocity gradient and the stress divergence are corrected by default, so that the particles at the
+  free surfaces, whose kernels are cut off, bend as stiffly as the interior.
 * ``rubber-rings``: plane strain, elastic, no dies and no gravity; the rings are mirror images across
   ``x = 0`` (the lattice of each ring is centred on the ring's centre) and start ``gap`` apart.
 * ``taylor-bar``: 3D, the bar's axis along z, falling onto a fixed rigid frictionless wall (a box die
@@ -72,6 +74,7 @@ def zero_crossings(t, y) -> np.ndarray:
     alpha=Parameter(0.1, "1", "artificial viscosity alpha (beta = 0); 0 switches it off", 0.0, 5.0),
     kernel=Parameter("wendland_c2", "", "smoothing kernel"),
     gradient_correction=Parameter(True, "", "corrected velocity gradient (exact bending strain at the surfaces)"),
+    momentum_correction=Parameter(True, "", "corrected stress divergence (full bending stress at the surfaces)"),
     saves_per_period=Parameter(100, "1", "saved frames per thin-plate period", 4, 10000),
 )
 def _oscillating_plate(
@@ -89,6 +92,7 @@ def _oscillating_plate(
     alpha,
     kernel,
     gradient_correction,
+    momentum_correction,
     saves_per_period,
 ) -> Setup:
     material = _elastic(E, nu, rho0)
@@ -115,6 +119,7 @@ def _oscillating_plate(
         plasticity=False,
         save_fields=("x", "v", "von_mises", "pressure"),
         gradient_correction=gradient_correction,
+        momentum_correction=momentum_correction,
     )
     dt = scene_dt(material, h, dx, speed=v_tip, contact=False)
     params = make_params(material=material, dx=dx, dt=dt, dim=2, alpha=alpha, beta=0.0)
