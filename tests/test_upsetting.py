@@ -20,7 +20,7 @@ Measured choices and the physics behind each:
   The 3D reference uses the cross-section the particles actually occupy.
 * Window: from 5 % reduction (the ramp ends at 0.8 % and the ringing of the onset of yield decays over the
   next few per cent) to 40 % (the die stops at 41 % and the force collapses).
-* The 3D cylinder (``slow``; 9 particles across, 6 high, dx 0.02 m) is run with ``momentum_correction``,
+* The 3D cylinder (9 particles across, 6 high, dx 0.02 m; 37 s on the idle 2-core machine) is run with ``momentum_correction``,
   ``h = 1.5 dx`` and no artificial viscosity (``alpha = 0``): within 2.0 % of the reference from 5 to 40 %
   (``python experiments/upsetting.py --cylinder-study``). With the plane-strain settings instead (no
   correction, ``alpha = 0.5``, ``h = 1.3 dx``) it was 2.4 % to 20 % and 4.5 % high near 40 %, the sum of two
@@ -196,7 +196,6 @@ def test_momentum_correction_conserves_momentum():
     assert float(jnp.max(jnp.abs(f.sum(0)))) < 1e-5 * float(jnp.abs(f).sum())
 
 
-@pytest.mark.slow
 def test_cylinder_frictionless_matches_analytic():
     s, r, stroke, f_up, f_low = _run(3, 0.0, CYLINDER)
     ref = axisymmetric_force(jf.al6061(), s.info["width_lattice"], s.info["height"], stroke)
