@@ -171,6 +171,17 @@ def to_host(values: dict) -> dict:
     return out
 
 
+def _check_finite(where: str, what: str, value: float, grad: np.ndarray, labels: list, values: dict) -> None:
+    """Raise :class:`NonFiniteGradient` naming ``where`` and the first non-finite entry of ``value`` or ``grad``."""
+    if not np.isfinite(value):
+        raise NonFiniteGradient(f"{where}: the {what} is {value} at {values}")
+    bad = np.nonzero(~np.isfinite(grad))[0]
+    if bad.size:
+        raise NonFiniteGradient(
+            f"{where}: the gradient with respect to {labels[bad[0]]} is {grad[bad[0]]} at {values}; stopped"
+        )
+
+
 def minimize(
     problem: Problem,
     start: dict,
@@ -200,13 +211,7 @@ def minimize(
         loss, grad = problem.value_and_grad(z)
         loss, g = float(loss), np.asarray(grad)
         values = to_host(problem.space.from_unit(z))
-        if not np.isfinite(loss):
-            raise NonFiniteGradient(f"iteration {it}: the loss is {loss} at {values}")
-        bad = np.nonzero(~np.isfinite(g))[0]
-        if bad.size:
-            raise NonFiniteGradient(
-                f"iteration {it}: the gradient with respect to {labels[bad[0]]} is {g[bad[0]]} at {values}; stopped"
-            )
+        _check_finite(f"iteration {it}", "loss", loss, g, labels, values)
         history.append({"iteration": it, "loss": loss, "values": values, "grad_norm": float(np.linalg.norm(g))})
         if best is None or loss < best[0]:
             best = (loss, np.asarray(z), values)
@@ -252,14 +257,7 @@ def lbfgsb(
         loss, grad = problem.value_and_grad(zj)
         loss, g = float(loss), np.asarray(grad, float)
         values = to_host(problem.space.from_unit(zj))
-        if not np.isfinite(loss):
-            raise NonFiniteGradient(f"evaluation {len(history)}: the loss is {loss} at {values}")
-        bad = np.nonzero(~np.isfinite(g))[0]
-        if bad.size:
-            raise NonFiniteGradient(
-                f"evaluation {len(history)}: the gradient with respect to {labels[bad[0]]} is {g[bad[0]]} at "
-                f"{values}; stopped"
-            )
+        _check_finite(f"evaluation {len(history)}", "loss", loss, g, labels, values)
         history.append(
             {"iteration": len(history), "loss": loss, "values": values, "grad_norm": float(np.linalg.norm(g))}
         )
@@ -351,13 +349,7 @@ def least_feasible(
         c, grad = problem.value_and_grad(z)
         c, g = float(c), np.asarray(grad, float)
         values = to_host(problem.space.from_unit(z))
-        if not np.isfinite(c):
-            raise NonFiniteGradient(f"evaluation {k}: the constraint is {c} at {values}")
-        bad = np.nonzero(~np.isfinite(g))[0]
-        if bad.size:
-            raise NonFiniteGradient(
-                f"evaluation {k}: the gradient with respect to {labels[bad[0]]} is {g[bad[0]]} at {values}; stopped"
-            )
+        _check_finite(f"evaluation {k}", "constraint", c, g, labels, values)
         slope = float(g.sum())
         feasible = c <= 0.0
         if feasible and (b is None or u < b):
