@@ -15,7 +15,7 @@ import pytest
 import jaxforge as jf
 from jaxforge import outcomes
 from jaxforge.scenes.impression_die import scaled_blank
-from optim import NonFiniteGradient, ParameterSpace, Problem, least_feasible, minimize, objectives
+from optim import NonFiniteGradient, ParameterSpace, Problem, lbfgsb, least_feasible, minimize, objectives
 from optim.calibrate import calibrate, measure_curve
 
 FD_STEP = 1e-5  # in normalised units (the whole bound range is 1)
@@ -271,3 +271,6 @@ def test_least_feasible_stops_at_the_bounds_and_the_limit(knot_space):
     nan = _Boundary(knot_space, lambda u: 0.3 - u, lambda u: float("nan"))
     with pytest.raises(NonFiniteGradient, match=r"evaluation 0: the gradient with respect to force_knots\[0\] is nan"):
         least_feasible(nan, start, tol=1e-3, print_fn=None)
+    # The same check stops L-BFGS-B at its first evaluation.
+    with pytest.raises(NonFiniteGradient, match=r"evaluation 0: the gradient with respect to force_knots\[0\] is nan"):
+        lbfgsb(nan, start, print_fn=None)
