@@ -128,6 +128,11 @@ def main(argv=None):
     )
     start = {"blank_height": a.start}
     loss_problem.space.check(start)
+    # The time step is the scene's, sized for its own blank; the smallest blank of the box must be stable too.
+    try:
+        measure_problem.z({"blank_height": a.lo})
+    except ValueError as e:
+        raise ValueError(f"--lo={a.lo} m: {e}") from None
     if not a.htol > 0:
         raise ValueError(f"--htol={a.htol} must be > 0")
     utol = a.htol / (a.hi - a.lo)

@@ -274,3 +274,13 @@ def test_least_feasible_stops_at_the_bounds_and_the_limit(knot_space):
     # The same check stops L-BFGS-B at its first evaluation.
     with pytest.raises(NonFiniteGradient, match=r"evaluation 0: the gradient with respect to force_knots\[0\] is nan"):
         lbfgsb(nan, start, print_fn=None)
+
+
+def test_blank_size_refuses_a_box_whose_smallest_blank_is_unstable():
+    """The scene's time step is sized for its own blank, 10 % inside the stable step; a scaled blank's smoothing
+    length, and with it the stable step, goes as the square root of its area, so a box reaching 0.30 m (0.87 of
+    the 0.40 m blank's h) is refused before the search, not in the sweep after it."""
+    from optim import blank_size
+
+    with pytest.raises(ValueError, match=r"--lo=0.3 m: time step .* exceeds the stable step"):
+        blank_size.main(["--quick", "--lo", "0.30"])
