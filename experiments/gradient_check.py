@@ -63,8 +63,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from jax import lax  # noqa: E402
 
-from jaxforge import boundary, contact, outcomes, physics, solver  # noqa: E402
-from jaxforge.contact import die_surface  # noqa: E402
+from jaxforge import boundary, contact, physics, solver  # noqa: E402
+from jaxforge.contact import die_contact  # noqa: E402
 from jaxforge.kernels import get_kernel  # noqa: E402
 from jaxforge.materials import p_wave_speed  # noqa: E402
 from jaxforge.scenes.impression_die import scaled_blank  # noqa: E402
@@ -121,25 +121,15 @@ def primal_only():
 
 def switch_state(config, params, state, idx):
     """Which branch of each kink of the step ``state`` is on: per (die, particle) pushing contact and
-    sticking friction (the two branches of ``min(mu f_n, m |v_t| / dt)``, :func:`jaxforge.contact.die_contact`),
-    and per neighbour slot of ``idx`` approaching within the kernel's support (the viscosity acts)."""
+    sticking friction (:func:`jaxforge.contact.die_contact`'s ``pushing`` and ``sticking``), and per neighbour
+    slot of ``idx`` approaching within the kernel's support (the viscosity acts)."""
     mat = _material_columns(params, state.material_id)
-    omega = jnp.sqrt(params.contact_stiffness) * p_wave_speed(mat.K, mat.G, mat.rho0) / params.dx
-    pushing, sticking = [], []
-    for k, spec in enumerate(config.dies):
-        phi, n = die_surface(spec.shape, state.x, state.dies.offset[k])
-        delta = 0.5 * params.dx - phi
-        vrel = state.v - state.dies.velocity[k]
-        vn = jnp.sum(vrel * n, -1)
-        f_spring = state.mass * omega**2 * delta - 2.0 * params.contact_damping * state.mass * omega * vn
-        push = (delta > 0.0) & (f_spring > 0.0)
-        vt = jnp.linalg.norm(vrel - vn[:, None] * n, axis=-1)
-        pushing.append(push)
-        sticking.append(push & (state.mass * vt / params.dt < params.dies[k].friction * f_spring))
+    c_l = p_wave_speed(mat.K, mat.G, mat.rho0)
+    contact = die_contact(config, params, state.x, state.v, state.mass, c_l, state.dies, split=True)
     p = physics.pairs(get_kernel(config.kernel), state.x, idx, params.h)
     dv = state.v[p.j] - state.v[:, None]
     approaching = p.valid & (p.r < 2.0 * params.h) & (jnp.sum(dv * p.rij, -1) > 0.0)
-    return jnp.stack(pushing), jnp.stack(sticking), approaching
+    return contact.pushing, contact.sticking, approaching
 
 
 def make_history(problem, every):
@@ -316,24 +306,11 @@ def main(argv=None):
         knot_times=np.linspace(0.0, knot_end, 3),
         blank_fn=scaled_blank,
     )
-    die = setup.info["upper_die"]
-    closed = setup.info["closure_travel"]
-    samples = outcomes.cavity_samples(setup)
     dt = float(setup.params.dt)
+    forming = objectives.impression_outcomes(space)
 
     def objective(out):
-        x = out.state.x
-        return jnp.stack(
-            [
-                space.force_per * objectives.peak_force(out, die, width=1e5 / space.force_per) / 1e5,
-                objectives.press_work(out, setup.config, die),
-                objectives.closure_shortfall(out, setup.config, die, closed),
-                objectives.closure_shortfall(out, setup.config, die, closed, over_run=True),
-                jnp.mean(outcomes.fill_occupancy(setup, x, smooth=True, samples=samples)),
-                outcomes.flash_mass_fraction(setup, x, out.state.mass, smooth=True),
-                objectives.plastic_strain_spread(out),
-            ]
-        )
+        return jnp.concatenate([forming(out), objectives.plastic_strain_spread(out)[None]])
 
     n_steps = setup.n_steps
     if knot_end != end:

@@ -23,7 +23,9 @@ class ContactResult(NamedTuple):
 
     Only with ``die_contact(..., split=True)``: ``damping`` and ``friction``, each die's damping and friction
     force on each particle ``(n_dies, N, dim)`` [N], and ``spring_energy``, each particle's penalty-spring
-    energy ``m omega^2 delta^2 / 2`` summed over the dies ``(N,)`` [J] (energy accounting, :mod:`jaxforge.energy`).
+    energy ``m omega^2 delta^2 / 2`` summed over the dies ``(N,)`` [J] (energy accounting, :mod:`jaxforge.energy`);
+    ``pushing`` and ``sticking``, per die and particle ``(n_dies, N)``, which branch each kink of the contact is
+    on: a positive normal force, and friction at its sticking limit ``m |v_t| / dt`` below ``mu f_n``.
     """
 
     acc: jnp.ndarray
@@ -32,6 +34,8 @@ class ContactResult(NamedTuple):
     damping: jnp.ndarray | None = None
     friction: jnp.ndarray | None = None
     spring_energy: jnp.ndarray | None = None
+    pushing: jnp.ndarray | None = None
+    sticking: jnp.ndarray | None = None
 
 
 def die_surface(shape, x, offset):
@@ -49,7 +53,7 @@ def die_contact(config, params, x, v, mass, c_l, dies, split: bool = False, imag
     (:func:`jaxforge.boundary.momentum`), already in the particles' acceleration. It is added to the dies'
     reactions, and its pushing normal part to the normal force that limits Coulomb friction."""
     acc = jnp.zeros_like(x)
-    reactions, damping, friction = [], [], []
+    reactions, damping, friction, pushing, sticking = [], [], [], [], []
     spring_energy = jnp.zeros_like(mass)
     depth = jnp.full((), -jnp.inf, x.dtype)
     r0 = 0.5 * params.dx
@@ -64,7 +68,8 @@ def die_contact(config, params, x, v, mass, c_l, dies, split: bool = False, imag
         fn_friction = fn if image_force is None else fn + jnp.maximum(jnp.sum(image_force[k] * n, -1), 0.0)
         vt = vrel - vn[:, None] * n
         vt_mag = safe_norm(vt)
-        ft_mag = jnp.minimum(params.dies[k].friction * fn_friction, mass * vt_mag / params.dt)
+        ft_limit, ft_stick = params.dies[k].friction * fn_friction, mass * vt_mag / params.dt
+        ft_mag = jnp.minimum(ft_limit, ft_stick)
         f_t = safe_div(ft_mag, vt_mag)[:, None] * vt
         f = fn[:, None] * n - f_t
         acc = acc + f / mass[:, None]
@@ -77,13 +82,17 @@ def die_contact(config, params, x, v, mass, c_l, dies, split: bool = False, imag
             damping.append(f_damp[:, None] * n)
             friction.append(-f_t)
             spring_energy = spring_energy + jnp.where(delta > 0.0, 0.5 * mass * omega**2 * delta**2, 0.0)
+            pushing.append(fn > 0.0)
+            sticking.append((fn > 0.0) & (ft_stick < ft_limit))
     reaction = jnp.stack(reactions) if reactions else jnp.zeros((0, x.shape[1]), x.dtype)
     if not split:
         return ContactResult(acc, reaction, depth)
     none = jnp.zeros((0,) + x.shape, x.dtype)
     damping = jnp.stack(damping) if damping else none
     friction = jnp.stack(friction) if friction else none
-    return ContactResult(acc, reaction, depth, damping, friction, spring_energy)
+    pushing = jnp.stack(pushing) if pushing else jnp.zeros((0, x.shape[0]), bool)
+    sticking = jnp.stack(sticking) if sticking else jnp.zeros((0, x.shape[0]), bool)
+    return ContactResult(acc, reaction, depth, damping, friction, spring_energy, pushing, sticking)
 
 
 def applied_force(die_params, t):

@@ -44,13 +44,20 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from jaxforge import outcomes
 from jaxforge.scenes.impression_die import scaled_blank
-from optim.common import IMPRESSION_SIZES, RESULTS, impression_setup, write_json
+from optim.common import (
+    IMPRESSION_SIZES,
+    RESULTS,
+    adam_search,
+    impression_setup,
+    plot_search,
+    report_search,
+    write_json,
+)
 from optim.params import ParameterSpace
-from optim.problem import Problem, least_feasible, minimize, to_host
+from optim.problem import Problem, least_feasible, to_host
 
 
 def blank_problem(setup, *, lo: float, hi: float, target: float, penalty: float) -> tuple[Problem, Problem, Problem]:
@@ -148,19 +155,12 @@ def main(argv=None):
         criterion = f"{res.criterion}, i.e. {a.htol:g} m of height" if res.converged else res.criterion
         bracket = [None if u is None else a.lo + u * (a.hi - a.lo) for u in res.bracket]
     else:
-        optimizer = optax.adam(optax.cosine_decay_schedule(a.lr, n_iter))
-        res = minimize(loss_problem, start, optimizer=optimizer, n_iter=n_iter, tol=utol, patience=3)
-        criterion = (
-            f"height changed by less than {a.htol:g} m for 3 iterations"
-            if res.converged
-            else f"not converged: {n_iter} iterations"
+        res, criterion = adam_search(
+            loss_problem, start, lr=a.lr, n_iter=n_iter, tol=utol, moved=f"height changed by less than {a.htol:g} m"
         )
         bracket = None
     h_opt = None if res.values is None else res.values["blank_height"]
-    if res.converged:
-        print(f"converged in {res.n_iter} iterations ({criterion}; {res.wall_time_s:.1f} s)")
-    else:
-        print(f"not converged after {res.n_iter} iterations ({criterion}; {res.wall_time_s:.1f} s)")
+    report_search(res, criterion)
     answer = None
     if h_opt is not None:
         fill_a, flash_a = (float(v) for v in measure_problem.value(measure_problem.z({"blank_height": h_opt})))
@@ -309,20 +309,15 @@ def _plot(path, sweep, res, a, h_opt, h_sweep):
     lines = ax.get_legend_handles_labels()
     more = fx.get_legend_handles_labels()
     ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize=8, loc="lower right")
-    it = [r["iteration"] for r in res.history]
-    bx.plot(it, iterate_h, "ko-", label="iterate")
-    if a.method == "newton":
-        span = a.hi - a.lo
-        for side, style, name in ((0, "C3v", "under-filling end"), (1, "C2^", "filling end")):
-            ends = [
-                (i, a.lo + r["bracket"][side] * span) for i, r in zip(it, res.history) if r["bracket"][side] is not None
-            ]
-            if ends:
-                bx.plot(*zip(*ends), style, label=f"bracket: {name}")
-    bx.set_xlabel("iteration (one gradient evaluation each)")
-    bx.set_ylabel("blank height [m]")
-    bx.set_title("converged" if res.converged else "not converged", fontsize=9)
-    bx.legend(fontsize=8)
+    plot_search(
+        bx,
+        res,
+        iterate_h,
+        "iterate",
+        "blank height [m]",
+        (lambda u: a.lo + u * (a.hi - a.lo)) if a.method == "newton" else None,
+        ("under-filling end", "filling end"),
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

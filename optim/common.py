@@ -1,11 +1,15 @@
-"""What the optimisation scripts share: the impression-die scene at the sizes they run, and output paths."""
+"""What the optimisation scripts share: the impression-die scene at the sizes they run, the penalty search
+with Adam and the report and plot of a search, and output paths."""
 
 from __future__ import annotations
 
 import json
 import os
 
+import optax
+
 from jaxforge.scenes import Setup, build
+from optim.problem import minimize
 
 RESULTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "experiments", "results")
 
@@ -40,3 +44,42 @@ def write_json(path: str, result: dict) -> None:
     with open(path, "w") as f:
         json.dump(result, f, indent=1)
     print(f"wrote {path}")
+
+
+def adam_search(problem, start: dict, *, lr: float, n_iter: int, tol: float, moved: str):
+    """Adam with a step cosine-decayed from ``lr`` over ``n_iter`` iterations, from ``start``, stopping once no
+    normalised coordinate has moved by more than ``tol`` for 3 iterations (``moved`` says that tolerance in
+    the parameters' units). Returns the :class:`~optim.problem.OptimResult` (its best iterate) and the
+    stopping criterion met, or why none was."""
+    optimizer = optax.adam(optax.cosine_decay_schedule(lr, n_iter))
+    res = minimize(problem, start, optimizer=optimizer, n_iter=n_iter, tol=tol, patience=3)
+    if res.converged:
+        return res, f"{moved} for 3 iterations"
+    return res, f"not converged: {n_iter} iterations (best iterate kept)"
+
+
+def report_search(res, criterion: str) -> None:
+    """Print whether the search converged, in how many iterations and by which criterion."""
+    state = f"converged in {res.n_iter}" if res.converged else f"not converged after {res.n_iter}"
+    print(f"{state} iterations ({criterion}; {res.wall_time_s:.1f} s)")
+
+
+def plot_search(ax, res, iterates, iterate_label: str, ylabel: str, bracket_value=None, bracket_names=(), fontsize=8):
+    """The search's ``iterates`` against iteration on ``ax``, and for a :func:`~optim.problem.least_feasible`
+    search the ends of its bracket, ``bracket_value(u)`` of each normalised end, named ``bracket_names``
+    (failing end, passing end)."""
+    it = [r["iteration"] for r in res.history]
+    ax.plot(it, iterates, "ko-", label=iterate_label)
+    if bracket_value is not None:
+        for side, style, name in zip((0, 1), ("C3v", "C2^"), bracket_names):
+            ends = [
+                (i, bracket_value(r["bracket"][side]))
+                for i, r in zip(it, res.history)
+                if r["bracket"][side] is not None
+            ]
+            if ends:
+                ax.plot(*zip(*ends), style, label=f"bracket: {name}")
+    ax.set_xlabel("iteration (one gradient evaluation each)")
+    ax.set_ylabel(ylabel)
+    ax.set_title("converged" if res.converged else "not converged", fontsize=9)
+    ax.legend(fontsize=fontsize)

@@ -43,13 +43,20 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from jaxforge import outcomes
 from optim import objectives
-from optim.common import IMPRESSION_SIZES, RESULTS, impression_setup, write_json
+from optim.common import (
+    IMPRESSION_SIZES,
+    RESULTS,
+    adam_search,
+    impression_setup,
+    plot_search,
+    report_search,
+    write_json,
+)
 from optim.params import ParameterSpace
-from optim.problem import Problem, least_feasible, minimize, to_host
+from optim.problem import Problem, least_feasible, to_host
 
 
 def schedule_problem(
@@ -166,18 +173,11 @@ def main(argv=None):
             dgap = (res.gradient * float(setup.info["dx"]) / a.capacity).tolist()
             kkt = {"gap_derivative_m_per_N": dgap, "all_non_positive": max(dgap) <= 0.0}
     else:
-        optimizer = optax.adam(optax.cosine_decay_schedule(a.lr, n_iter))
-        res = minimize(loss_problem, start, optimizer=optimizer, n_iter=n_iter, tol=utol, patience=3)
-        criterion = (
-            f"no knot moved by more than {a.ftol:g} N for 3 iterations"
-            if res.converged
-            else f"not converged: {n_iter} iterations (best iterate kept)"
+        res, criterion = adam_search(
+            loss_problem, start, lr=a.lr, n_iter=n_iter, tol=utol, moved=f"no knot moved by more than {a.ftol:g} N"
         )
         bracket = None
-    if res.converged:
-        print(f"converged in {res.n_iter} iterations ({criterion}; {res.wall_time_s:.1f} s)")
-    else:
-        print(f"not converged after {res.n_iter} iterations ({criterion}; {res.wall_time_s:.1f} s)")
+    report_search(res, criterion)
     best = None if res.values is None else run_summary(setup, problem, res.values)
     if best is not None:
         print(f"answer: peak {best['peak_force_N']:.5g} N, closed {best['closed']} at {best['closure_time_s']}")
@@ -287,21 +287,16 @@ def _plot(path, best, constant, setup, res, a):
     bx.set_ylabel("die position y [m]")
     ax.legend(fontsize=7)
     bx.legend(fontsize=7)
-    it = [r["iteration"] for r in res.history]
-    cx.plot(it, [max(r["values"]["force_knots"]) / 1e3 for r in res.history], "ko-", label="iterate (peak knot)")
-    if a.method == "newton":
-        for side, style, name in ((0, "C3v", "open end"), (1, "C2^", "closing end")):
-            ends = [
-                (i, r["bracket"][side] * a.capacity / 1e3)
-                for i, r in zip(it, res.history)
-                if r["bracket"][side] is not None
-            ]
-            if ends:
-                cx.plot(*zip(*ends), style, label=f"bracket: {name}")
-    cx.set_xlabel("iteration (one gradient evaluation each)")
-    cx.set_ylabel("peak force [kN]")
-    cx.set_title("converged" if res.converged else "not converged", fontsize=9)
-    cx.legend(fontsize=7)
+    plot_search(
+        cx,
+        res,
+        [max(r["values"]["force_knots"]) / 1e3 for r in res.history],
+        "iterate (peak knot)",
+        "peak force [kN]",
+        (lambda u: u * a.capacity / 1e3) if a.method == "newton" else None,
+        ("open end", "closing end"),
+        fontsize=7,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jax.scipy.special import logsumexp
 
+from jaxforge import outcomes
 from jaxforge.contact import applied_force
 from jaxforge.model import Config
 from jaxforge.safe import safe_div, safe_sqrt
@@ -79,3 +80,28 @@ def plastic_strain_spread(outcome) -> jnp.ndarray:
     mean = jnp.sum(m * e) / jnp.sum(m)
     var = jnp.sum(m * (e - mean) ** 2) / jnp.sum(m)
     return safe_div(safe_sqrt(var), mean)
+
+
+def impression_outcomes(space):
+    """``fn(outcome)``: the objectives of the impression-die scene of the parameter space ``space`` as one
+    vector, in this order: peak applied press force [1e5 N] (smooth maximum of width 1e5 N), press work,
+    closure shortfall at the end and at its least (the least gap), smooth fill fraction and smooth flash mass
+    fraction."""
+    setup, force_per = space.setup, space.force_per
+    die, closed = setup.info["upper_die"], setup.info["closure_travel"]
+    samples = outcomes.cavity_samples(setup)
+
+    def fn(out):
+        x = out.state.x
+        return jnp.stack(
+            [
+                force_per * peak_force(out, die, width=1e5 / force_per) / 1e5,
+                press_work(out, setup.config, die),
+                closure_shortfall(out, setup.config, die, closed),
+                closure_shortfall(out, setup.config, die, closed, over_run=True),
+                jnp.mean(outcomes.fill_occupancy(setup, x, smooth=True, samples=samples)),
+                outcomes.flash_mass_fraction(setup, x, out.state.mass, smooth=True),
+            ]
+        )
+
+    return fn

@@ -13,7 +13,6 @@ import optax
 import pytest
 
 import jaxforge as jf
-from jaxforge import outcomes
 from jaxforge.scenes.impression_die import scaled_blank
 from optim import NonFiniteGradient, ParameterSpace, Problem, lbfgsb, least_feasible, minimize, objectives
 from optim.calibrate import calibrate, measure_curve
@@ -138,25 +137,8 @@ def test_schedule_blank_and_friction_gradients_match_finite_differences(press):
         knot_times=np.linspace(0.0, t_run, 3),
         blank_fn=scaled_blank,
     )
-    die = press.info["upper_die"]
-    closed = press.info["closure_travel"]
     names = ["peak force", "press work", "closure shortfall", "least gap", "fill fraction", "flash mass fraction"]
-    samples = outcomes.cavity_samples(press)
-
-    def objective(out):
-        x = out.state.x
-        return jnp.stack(
-            [
-                space.force_per * objectives.peak_force(out, die, width=1e5 / space.force_per) / 1e5,
-                objectives.press_work(out, press.config, die),
-                objectives.closure_shortfall(out, press.config, die, closed),
-                objectives.closure_shortfall(out, press.config, die, closed, over_run=True),
-                jnp.mean(outcomes.fill_occupancy(press, x, smooth=True, samples=samples)),
-                outcomes.flash_mass_fraction(press, x, out.state.mass, smooth=True),
-            ]
-        )
-
-    problem = Problem(space, objective)
+    problem = Problem(space, objectives.impression_outcomes(space))
     z = problem.z({"force_knots": [3e5, 6e5, 5e5], "blank_width": 0.64, "blank_height": 0.41, "friction": 0.2})
     jac = np.asarray(problem.jacobian(z))
     assert_gradients_match(jac, central_differences(problem, z), space.labels(), names)
