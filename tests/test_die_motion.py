@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxforge import geometry, lattice
+from jaxforge.contact import die_contact
 from jaxforge.materials import al6061, p_wave_speed, poisson_ratio, youngs_modulus
 from jaxforge.model import Config, DieSpec, die_params, init_state, make_params
 from jaxforge.solver import COURANT, simulate
@@ -148,3 +149,33 @@ def test_prescribed_die_follows_ramp_and_stroke():
     # The die pressed into the block: it carries load and no particle got into it.
     assert tr.die_force[-1, 1, 1] > 0.0
     assert float(run.state.diag.max_penetration) < 0.1 * DX
+
+
+def test_coulomb_friction_sticks_below_its_limit_and_slides_above_it():
+    """Three particles on the fixed lower die (top face y = 0, contact from dx/2), at rest normally: one above
+    the contact range, two pressed in by dx/10 and sliding along the die, slowly and fast. The pressed ones
+    push with the penalty spring ``m omega^2 delta``. The slow one sticks: friction takes exactly its tangential
+    momentum in one step, ``m v_t / dt``, below ``mu f_n``. The fast one slides against ``mu f_n``."""
+    config, params, _, mat = _setup(gap=0.02, motion="fixed", upper={})
+    mu = 0.3
+    params = params._replace(dies=(params.dies[0]._replace(friction=jnp.asarray(mu, _dtype())), params.dies[1]))
+    x = jnp.asarray([[-0.02, 0.7 * DX], [0.0, 0.4 * DX], [0.02, 0.4 * DX]], _dtype())
+    m = float(mat.rho0) * DX**2
+    c_l = float(p_wave_speed(mat.K, mat.G, mat.rho0))
+    omega = np.sqrt(float(params.contact_stiffness)) * c_l / DX
+    f_n = m * omega**2 * 0.1 * DX
+    dt = float(params.dt)
+    v_slow, v_fast = 0.1 * mu * f_n * dt / m, 10.0 * mu * f_n * dt / m
+    v = jnp.asarray([[v_fast, 0.0], [v_slow, 0.0], [v_fast, 0.0]], _dtype())
+    mass = jnp.full(3, m, _dtype())
+    state = init_state(config, params, x)
+    r = die_contact(config, params, x, v, mass, jnp.asarray(c_l, _dtype()), state.dies, split=True)
+    np.testing.assert_array_equal(np.asarray(r.pushing[0]), [False, True, True])
+    np.testing.assert_array_equal(np.asarray(r.sticking[0]), [False, True, False])
+    assert not np.any(np.asarray(r.pushing[1]))
+    force = np.asarray(r.acc) * m
+    rtol = 1e-4 if _dtype() == jnp.float64 else 1e-3
+    np.testing.assert_allclose(force[1:, 1], f_n, rtol=rtol)
+    np.testing.assert_allclose(force[1, 0], -m * v_slow / dt, rtol=rtol)
+    np.testing.assert_allclose(force[2, 0], -mu * f_n, rtol=rtol)
+    assert np.all(force[0] == 0.0)
