@@ -5,7 +5,8 @@
   normalised coordinates for optax, and their map onto a scene's ``(Params, State)``.
 * :class:`Problem` and :func:`minimize` (:mod:`optim.problem`): an objective of a rollout as a jitted,
   differentiable function of the normalised coordinates, the optax loop with progress and error checks, and
-  :func:`least_feasible`, a bracketed Newton search for the smallest size or flat force meeting a constraint.
+  :func:`least_feasible`, a bracketed Newton search for the smallest size or flat force meeting a constraint;
+  :class:`Smoothed`, the gradient of a Gaussian smoothing of an objective by quadrature over forward runs.
 * :mod:`optim.objectives`: force-stroke misfit, peak force, press work, closure shortfall, plastic-strain
   spread (the fill and flash outcomes are :mod:`jaxforge.outcomes`).
 * Scripts: ``python -m optim.calibrate``, ``python -m optim.blank_size``, ``python -m optim.force_schedule``.
@@ -29,6 +30,8 @@ from optim.problem import (
     OptimResult,
     Outcome,
     Problem,
+    Smoothed,
+    hermite_nodes,
     lbfgsb,
     least_feasible,
     minimize,
@@ -45,9 +48,11 @@ __all__ = [
     "OptimResult",
     "Outcome",
     "Problem",
+    "Smoothed",
     "minimize",
     "lbfgsb",
     "least_feasible",
+    "hermite_nodes",
     "BoundaryResult",
     "to_host",
 ]

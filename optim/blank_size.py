@@ -2,37 +2,50 @@
 
 The blank's height is the parameter (its width stays the scene's): the lattice is stretched affinely by the
 scene's :func:`~jaxforge.scenes.impression_die.scaled_blank` with a fixed particle count, so every height runs
-the same compiled program and has a gradient.
+the same compiled program and has a gradient. The scene's time step is shortened for the smallest blank of the
+box (``dt_scale``: the stable step goes as the square root of the blank's area), and its neighbour cutoff
+widened for the largest.
 
-The smallest filling blank lies on the boundary of the constraint ``smooth fill >= target`` (the smooth fill
-fraction of the closed cavity of :mod:`jaxforge.outcomes` at the end of the run, which grows with the
-height), so the default method (``--method newton``) solves ``target - fill(height) = 0`` by
-:func:`optim.problem.least_feasible`: Newton steps on the reverse-mode derivative of the fill, inside a
-bracket of an under-filling and a filling height, bisecting where a Newton step leaves the bracket. It has
-converged when that bracket is at most ``--htol`` wide (default 1 mm, dx/40 at the coarse size); the answer
-is the bracket's filling end. The flash constraint (smooth flash mass fraction <= ``--flash-tol``) is checked
-at the answer, not solved for: flash grows with the height, so it can only bound the answer from above.
+The default method (``--method adam``) minimises the exact penalty loss ``height / height0 + penalty * (max(0,
+target - fill) + flash)`` of the smooth fill fraction of the closed cavity and the smooth flash mass fraction
+(:mod:`jaxforge.outcomes`, at the end of the run) with optax's Adam, its step cosine-decayed from ``--lr`` over
+``--iters`` iterations. Once ``penalty`` times d fill / d height exceeds ``1 / height0`` the loss is least at
+the smallest filling height itself (a squared penalty's minimum lies inside the under-filling side); the
+default penalty 5 keeps the gradient on the under-filling side within a few times that on the filling side,
+so that Adam's momentum does not carry it far past the boundary.
 
-``--method adam`` runs the earlier penalty formulation instead, ``height / height0 + penalty * (max(0, target
-- fill)^2 + flash^2)`` minimised by Adam with a cosine-decayed step from ``--lr``; it stops when the height
-has changed by less than ``--htol`` for three iterations, and otherwise reports "not converged".
+The gradient (``--gradient smoothed``, default) is that of the loss smoothed by a Gaussian of ``--sigma``
+(1 mm) in height, by Gauss-Hermite quadrature over ``--nodes`` forward runs
+(:class:`optim.problem.Smoothed`): the fill of this discrete map has kinks and jumps on the micrometre scale
+of height, and its reverse-mode derivative (``--gradient reverse``) need not have the sign of its trend over
+a millimetre (``--fd-check``; README). The search has converged when the height has changed by less than
+``--htol`` (default 1 mm, dx/40 at the coarse size) for three iterations; the answer is the iterate of least
+loss.
+
+``--method newton`` solves the boundary ``target - fill(height) = 0`` instead, by
+:func:`optim.problem.least_feasible`: Newton steps on the reverse-mode derivative of the fill, inside a bracket
+of an under-filling and a filling height, bisecting where a Newton step leaves the bracket; converged when
+that bracket is at most ``--htol`` wide, the answer its filling end. The flash constraint is checked at the
+answer: flash grows with the height, so it can only bound the answer from above.
 
 The answer is checked against a brute-force sweep of heights (step ``dx / 4``): the smallest swept height
 whose smooth fill reaches the target without flash must lie within one particle spacing of the answer; the
 height where the swept fill crosses the target (linear interpolation) is reported beside it. The hard (0/1)
 fill and flash of each swept run are reported beside the smooth ones.
 
-``--quick`` runs the coarse size (dx = 0.04 m, real moduli, the scene's mass scaling: 140 particles, 7060
-steps to 0.05 s) at the press capacity 8e5 N, which closes the die over a blank of the cavity's area; with
-scaled moduli the blank is compressible and the contact soft, and fill hardly depends on the blank's size.
+``--quick`` runs the coarse size (dx = 0.04 m, real moduli, the scene's mass scaling: 140 particles, 8180
+steps to 0.05 s for the default box and smoothing) at the default force 8e5 N, the force schedule's press
+capacity.
 
-``--fd-check H ...`` replaces the search by a check of the derivative it uses: reverse-mode d fill / d height
-at the heights ``H`` against central differences with steps from 0.5 mm down to 0.05 um, in float64.
+``--fd-check H ...`` replaces the search by a check of the derivatives: reverse-mode d fill / d height at the
+heights ``H`` against central differences with steps from 0.5 mm down to 0.05 um, and the smoothed one, in
+float64.
 
 Command line::
 
     python -m optim.blank_size --quick
-    python -m optim.blank_size --quick --fd-check 0.37 0.44
+    python -m optim.blank_size --quick --gradient reverse --out experiments/results/blank_size_reverse
+    python -m optim.blank_size --quick --fd-check 0.355 0.36 0.365 0.37
 """
 
 from __future__ import annotations
@@ -47,6 +60,7 @@ import numpy as np
 
 from jaxforge import outcomes
 from jaxforge.scenes.impression_die import scaled_blank
+from jaxforge.solver import validate
 from optim.common import (
     IMPRESSION_SIZES,
     RESULTS,
@@ -57,7 +71,7 @@ from optim.common import (
     write_json,
 )
 from optim.params import ParameterSpace
-from optim.problem import Problem, least_feasible, to_host
+from optim.problem import Problem, Smoothed, hermite_nodes, least_feasible, to_host
 
 
 def blank_problem(setup, *, lo: float, hi: float, target: float, penalty: float) -> tuple[Problem, Problem, Problem]:
@@ -78,7 +92,7 @@ def blank_problem(setup, *, lo: float, hi: float, target: float, penalty: float)
 
     def loss(out):
         fill, flash = measures(out)
-        return out.values["blank_height"] / h0 + penalty * (jnp.maximum(target - fill, 0.0) ** 2 + flash**2)
+        return out.values["blank_height"] / h0 + penalty * (jnp.maximum(target - fill, 0.0) + flash)
 
     # The rollout's per-step checkpoint alone keeps the stored states small at the scripts' sizes.
     return tuple(Problem(space, fn, checkpoint=False) for fn in (deficit, loss, measures))
@@ -100,18 +114,31 @@ def main(argv=None):
     ap.add_argument("--size", default=None, help="scene size from optim.common.IMPRESSION_SIZES (default full)")
     ap.add_argument("--force", type=float, default=8.0e5, help="press force once ramped up [N]")
     ap.add_argument("--end-time", type=float, default=0.05, help="simulated time [s]")
-    ap.add_argument("--lo", type=float, default=0.36, help="smallest blank height [m]")
+    ap.add_argument("--lo", type=float, default=0.30, help="smallest blank height [m]")
     ap.add_argument("--hi", type=float, default=0.44, help="largest blank height [m]")
     ap.add_argument("--start", type=float, default=0.44, help="starting blank height [m]")
     ap.add_argument("--sweep-step", type=float, default=None, help="sweep step [m] (default dx/4)")
     ap.add_argument("--target", type=float, default=0.98, help="smooth fill fraction that counts as filled")
     ap.add_argument("--flash-tol", type=float, default=0.01, help="smooth flash mass fraction that counts as none")
-    ap.add_argument("--method", choices=("newton", "adam"), default="newton", help="constraint solve or penalty Adam")
+    ap.add_argument(
+        "--method",
+        choices=("adam", "newton"),
+        default="adam",
+        help="penalty loss by optax's Adam, or the constraint's bracketed Newton solve",
+    )
     ap.add_argument("--htol", type=float, default=1e-3, help="height tolerance of the stopping test [m]")
     ap.add_argument("--max-step", type=float, default=0.5, help="longest Newton step before bracketing (normalised)")
-    ap.add_argument("--penalty", type=float, default=1000.0, help="fill and flash penalty weight (--method adam)")
-    ap.add_argument("--iters", type=int, default=None, help="most evaluations (default 12; adam: 8 quick, else 30)")
+    ap.add_argument("--penalty", type=float, default=5.0, help="fill and flash penalty weight (--method adam)")
+    ap.add_argument("--iters", type=int, default=None, help="most evaluations (default adam 30, newton 12)")
     ap.add_argument("--lr", type=float, default=0.15, help="initial Adam step, normalised units (cosine decay)")
+    ap.add_argument(
+        "--gradient",
+        choices=("smoothed", "reverse"),
+        default="smoothed",
+        help="Adam's gradient: of the loss smoothed over --sigma of height (forward runs), or reverse mode",
+    )
+    ap.add_argument("--sigma", type=float, default=1e-3, help="standard deviation of the height smoothing [m]")
+    ap.add_argument("--nodes", type=int, default=4, help="Gauss-Hermite nodes of the smoothing (forward runs)")
     ap.add_argument(
         "--fd-check",
         type=float,
@@ -124,22 +151,35 @@ def main(argv=None):
     ap.add_argument("--out", default=RESULTS)
     a = ap.parse_args(argv)
     size = a.size or ("coarse" if a.quick else "full")
-    n_iter = a.iters or (12 if a.method == "newton" else 8 if a.quick else 30)
+    n_iter = a.iters or (12 if a.method == "newton" else 30)
     if a.fd_check:
         jax.config.update("jax_enable_x64", True)
-    scale = np.sqrt(max(a.hi, 0.40) / 0.40)
-    setup = impression_setup(size, force=a.force, end_time=a.end_time, cutoff_scale=float(scale) * 1.001)
+    if not a.lo > 0:
+        raise ValueError(f"--lo={a.lo} m must be > 0")
+    smoothing = a.method != "newton" and a.gradient == "smoothed"
+    if not a.sigma > 0:
+        raise ValueError(f"--sigma={a.sigma} must be > 0")
+    # The smoothing's runs reach beyond the box by its outermost node; the scene makes room for them whichever
+    # the method, so that every method runs the same discrete map.
+    reach = a.sigma * float(np.max(hermite_nodes(a.nodes)[0]))
+    lo, hi = a.lo - reach, a.hi + reach
+    # The scene's 0.40 m blank is scaled by sqrt(s_y) in spacing, h and stable time step: room for the largest
+    # in the neighbour cutoff and for the smallest in the time step.
+    cutoff_scale = float(np.sqrt(max(hi, 0.40) / 0.40)) * 1.001
+    dt_scale = float(np.sqrt(min(lo, 0.40) / 0.40))
+    setup = impression_setup(size, force=a.force, end_time=a.end_time, cutoff_scale=cutoff_scale, dt_scale=dt_scale)
     dx = float(setup.info["dx"])
     deficit_problem, loss_problem, measure_problem = blank_problem(
         setup, lo=a.lo, hi=a.hi, target=a.target, penalty=a.penalty
     )
     start = {"blank_height": a.start}
     loss_problem.space.check(start)
-    # The time step is the scene's, sized for its own blank; the smallest blank of the box must be stable too.
-    try:
-        measure_problem.z({"blank_height": a.lo})
-    except ValueError as e:
-        raise ValueError(f"--lo={a.lo} m: {e}") from None
+    # The scene is validated at the smallest and largest blank it runs before anything compiles.
+    for h in (lo, hi):
+        try:
+            validate(setup.config, *measure_problem.space.apply({"blank_height": h}))
+        except ValueError as e:
+            raise ValueError(f"blank height {h:.4g} m: {e}") from None
     if not a.htol > 0:
         raise ValueError(f"--htol={a.htol} must be > 0")
     utol = a.htol / (a.hi - a.lo)
@@ -155,8 +195,9 @@ def main(argv=None):
         criterion = f"{res.criterion}, i.e. {a.htol:g} m of height" if res.converged else res.criterion
         bracket = [None if u is None else a.lo + u * (a.hi - a.lo) for u in res.bracket]
     else:
+        problem = Smoothed(loss_problem, a.sigma / (a.hi - a.lo), a.nodes) if smoothing else loss_problem
         res, criterion = adam_search(
-            loss_problem, start, lr=a.lr, n_iter=n_iter, tol=utol, moved=f"height changed by less than {a.htol:g} m"
+            problem, start, lr=a.lr, n_iter=n_iter, tol=utol, moved=f"height changed by less than {a.htol:g} m"
         )
         bracket = None
     h_opt = None if res.values is None else res.values["blank_height"]
@@ -258,23 +299,31 @@ FD_STEPS = (5e-4, 5e-5, 5e-6, 5e-7, 5e-8)
 
 
 def _fd_check(deficit_problem, a, size, argv):
-    """Reverse-mode d fill / d height against central differences at the heights ``a.fd_check``."""
+    """Reverse-mode d fill / d height against central differences at the heights ``a.fd_check``, and beside
+    them the derivative of the fill smoothed over ``a.sigma`` that ``--gradient smoothed`` uses."""
     span = a.hi - a.lo
+    smoothed = Smoothed(deficit_problem, a.sigma / span, a.nodes)
     rows = []
     for h in a.fd_check:
         z = deficit_problem.z({"blank_height": h})
         c, g = deficit_problem.value_and_grad(z)
         row = {"blank_height": h, "fill_smooth": a.target - float(c), "ad_dfill_dh": -float(g[0]) / span}
+        row["smoothed_dfill_dh"] = -float(smoothed.value_and_grad(z)[1][0]) / span
         for dh in FD_STEPS:
             up, down = (float(deficit_problem.value(z + s * dh / span)) for s in (1.0, -1.0))
             row[f"fd_dfill_dh_step_{dh:g}"] = -(up - down) / (2 * dh)
         rows.append(row)
         shown = ", ".join(f"{k} {v:.4g}" for k, v in row.items() if k.startswith("fd"))
-        print(f"h={h:.4f} m: fill {row['fill_smooth']:.5f}, reverse mode {row['ad_dfill_dh']:.4g} /m, {shown} /m")
+        print(
+            f"h={h:.4f} m: fill {row['fill_smooth']:.5f}, reverse mode {row['ad_dfill_dh']:.4g} /m, {shown} /m; "
+            f"smoothed over {a.sigma:g} m {row['smoothed_dfill_dh']:.4g} /m"
+        )
     result = {
         "command": " ".join(["python -m optim.blank_size", *(sys.argv[1:] if argv is None else argv)]),
         "size": size,
         "dtype": "float64",
+        "sigma_m": a.sigma,
+        "nodes": a.nodes,
         "rows": rows,
     }
     write_json(os.path.join(a.out, f"optim_blank_size_{size}_fdcheck.json"), result)
@@ -298,6 +347,8 @@ def _plot(path, sweep, res, a, h_opt, h_sweep):
     iterate_h = [r["values"]["blank_height"] for r in res.history]
     if a.method == "newton":
         ax.plot(iterate_h, [a.target - r["value"] for r in res.history], "k+", ms=9, label="search: fill at iterates")
+    else:
+        ax.plot(iterate_h, [a.target] * len(iterate_h), "k|", ms=12, label="search: iterates")
     ax.axhline(a.target, color="grey", lw=0.5)
     if h_opt is not None:
         ax.axvline(h_opt, color="k", label=f"answer {h_opt:.4f} m")

@@ -9,11 +9,13 @@ host: on overflow the list is re-allocated with more room and the evaluation rep
 :func:`minimize` runs an optax optimiser on ``z`` with the box ``[0, 1]`` projected after every step, prints
 progress, and stops with :class:`NonFiniteGradient` naming the iteration and parameter if a gradient is not
 finite, instead of continuing from NaN. :func:`least_feasible` finds the smallest uniform coordinate at which a
-scalar constraint is met, by a bracketed Newton search on its reverse-mode derivative.
+scalar constraint is met, by a bracketed Newton search on its reverse-mode derivative. :class:`Smoothed` puts
+the gradient of a Gaussian smoothing of an objective, from forward runs, in place of its reverse mode.
 """
 
 from __future__ import annotations
 
+import itertools
 import time
 from typing import Callable, NamedTuple
 
@@ -146,6 +148,47 @@ class Problem:
     def outcome(self, z) -> Outcome:
         """The full :class:`Outcome` at ``z`` (for plots and reports)."""
         return self._call(self._run, z)[0]
+
+
+def hermite_nodes(n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and weights of the ``n_nodes``-point Gauss-Hermite rule for ``E[g(eps)]``, ``eps ~ N(0, 1)``."""
+    if n_nodes < 2:
+        raise ValueError(f"n_nodes={n_nodes} must be >= 2")
+    x, w = np.polynomial.hermite.hermgauss(n_nodes)
+    return np.sqrt(2.0) * x, w / np.sqrt(np.pi)
+
+
+class Smoothed:
+    """The Gaussian smoothing ``f_sigma(z) = E[f(z + sigma eps)]``, ``eps ~ N(0, I)``, of a scalar ``problem``,
+    with its exact gradient ``E[f(z + sigma eps) eps] / sigma`` (Stein's identity), both by Gauss-Hermite
+    quadrature (:func:`hermite_nodes`): ``n_nodes`` per coordinate, their tensor product, one forward run each
+    (no reverse mode).
+
+    For an objective whose discrete map is rough on a scale far below ``sigma`` (kinks and jumps that the
+    pathwise derivative cannot see), this gradient follows the trend over ``sigma``; the quadrature is exact
+    for polynomials of degree up to ``2 n_nodes - 2``. It stands in for ``problem`` wherever
+    :meth:`value_and_grad` is called (:func:`minimize`). ``sigma`` is in normalised coordinates; the nodes
+    reach ``sigma * max|hermite_nodes(n_nodes)[0]|`` (2.33 sigma for 4 nodes) beyond ``z``, so also beyond the
+    box ``[0, 1]``, and the scene must run there too.
+    """
+
+    def __init__(self, problem: Problem, sigma: float, n_nodes: int = 4):
+        if not (np.isfinite(sigma) and sigma > 0):
+            raise ValueError(f"sigma={sigma} must be finite and > 0")
+        self.problem, self.space, self.sigma = problem, problem.space, float(sigma)
+        self._nodes, self._weights = hermite_nodes(n_nodes)
+
+    def z(self, values: dict) -> jnp.ndarray:
+        """Normalised coordinates of ``values``, checked as by :meth:`Problem.z`."""
+        return self.problem.z(values)
+
+    def value_and_grad(self, z):
+        """``(f_sigma(z), grad f_sigma(z))``."""
+        z = np.asarray(z, float)
+        grid = np.array(list(itertools.product(self._nodes, repeat=z.size)))
+        weights = np.prod(np.array(list(itertools.product(self._weights, repeat=z.size))), axis=1)
+        f = np.array([float(self.problem.value(jnp.asarray(z + self.sigma * eps))) for eps in grid])
+        return jnp.asarray(weights @ f), jnp.asarray((weights * f) @ grid / self.sigma)
 
 
 class OptimResult(NamedTuple):

@@ -137,3 +137,23 @@ def test_scaled_blank_is_differentiable(setup):
     fd = (flash_of_lifted(w + e) - flash_of_lifted(w - e)) / (2 * e)
     assert float(fd) > 0.0
     assert float(jax.jit(jax.grad(flash_of_lifted))(w)) == pytest.approx(float(fd), rel=0.05)
+
+
+def test_dt_scale_makes_room_for_a_shrunk_blank():
+    """A scaled blank's smoothing length, and with it the stable step, goes as the square root of its area:
+    the scene's step (10 % inside its own blank's) is unstable for a blank of 0.75 of its height, and
+    ``dt_scale = sqrt(0.75)`` makes it stable again."""
+    from jaxforge.solver import stable_dt, validate
+
+    plain = jf.build_scene("impression-die-2d", dx=0.04)
+    room = jf.build_scene("impression-die-2d", dx=0.04, dt_scale=float(np.sqrt(0.75)))
+    assert float(room.params.dt) == pytest.approx(float(plain.params.dt) * np.sqrt(0.75), rel=1e-6)
+    params, state = idie.scaled_blank(plain, 0.56, 0.30)
+    assert stable_dt(plain.config, params, state) == pytest.approx(
+        stable_dt(plain.config, plain.params, plain.state) * np.sqrt(0.75), rel=1e-5
+    )
+    with pytest.raises(ValueError, match="exceeds the stable step"):
+        validate(plain.config, params, state)
+    validate(room.config, *idie.scaled_blank(room, 0.56, 0.30))
+    with pytest.raises(ValueError, match="dt_scale"):
+        jf.build_scene("impression-die-2d", dx=0.04, dt_scale=1.5)

@@ -14,7 +14,16 @@ import pytest
 
 import jaxforge as jf
 from jaxforge.scenes.impression_die import scaled_blank
-from optim import NonFiniteGradient, ParameterSpace, Problem, lbfgsb, least_feasible, minimize, objectives
+from optim import (
+    NonFiniteGradient,
+    ParameterSpace,
+    Problem,
+    Smoothed,
+    lbfgsb,
+    least_feasible,
+    minimize,
+    objectives,
+)
 from optim.calibrate import calibrate, measure_curve
 
 FD_STEP = 1e-5  # in normalised units (the whole bound range is 1)
@@ -258,11 +267,77 @@ def test_least_feasible_stops_at_the_bounds_and_the_limit(knot_space):
         lbfgsb(nan, start, print_fn=None)
 
 
-def test_blank_size_refuses_a_box_whose_smallest_blank_is_unstable():
-    """The scene's time step is sized for its own blank, 10 % inside the stable step; a scaled blank's smoothing
-    length, and with it the stable step, goes as the square root of its area, so a box reaching 0.30 m (0.87 of
-    the 0.40 m blank's h) is refused before the search, not in the sweep after it."""
+class _Map:
+    """A stand-in objective (no rollout) ``fn(z)`` of the normalised coordinates, with forward values only."""
+
+    def __init__(self, space, fn):
+        self.space, self.fn = space, fn
+
+    def z(self, values):
+        return self.space.to_unit(values)
+
+    def value(self, z):
+        return jnp.asarray(self.fn(np.asarray(z, float)))
+
+
+def test_smoothed_gradient_is_exact_for_polynomials(knot_space):
+    """For f = z0^3 + 2 z0 z1 + z2^2 the Gaussian smoothing is z0^3 + 3 sigma^2 z0 + 2 z0 z1 + z2^2 + sigma^2,
+    and the 4-node Gauss-Hermite rule (exact to degree 6) gives it and its gradient to rounding."""
+    sigma = 0.1
+    smooth = Smoothed(_Map(knot_space, lambda z: z[0] ** 3 + 2 * z[0] * z[1] + z[2] ** 2), sigma, n_nodes=4)
+    z = np.array([0.3, 0.6, 0.2])
+    value, grad = smooth.value_and_grad(z)
+    s2 = sigma**2
+    assert float(value) == pytest.approx(z[0] ** 3 + 3 * s2 * z[0] + 2 * z[0] * z[1] + z[2] ** 2 + s2, rel=1e-12)
+    np.testing.assert_allclose(np.asarray(grad), [3 * z[0] ** 2 + 3 * s2 + 2 * z[1], 2 * z[0], 2 * z[2]], rtol=1e-12)
+    with pytest.raises(ValueError, match="sigma"):
+        Smoothed(smooth.problem, 0.0)
+    with pytest.raises(ValueError, match="n_nodes"):
+        Smoothed(smooth.problem, 0.1, n_nodes=1)
+
+
+def test_smoothed_gradient_follows_the_trend_of_a_rough_map(knot_space):
+    """f(u) = u + a sin(2 pi u / p), u the mean coordinate, ripples on a scale p far below sigma: its pathwise
+    derivative 1 + (2 pi a / p) cos(2 pi u / p) is -5.3 at a trough of the cosine, the wrong sign for the
+    trend 1; the smoothed one is 1 + 2 pi a / p exp(-(2 pi sigma / p)^2 / 2) cos(...), which is 1 (the ripple
+    term is damped by exp(-8e5)), and 4 nodes give it within their aliasing error, about a / sigma. An Adam search on the smoothed
+    loss (u - 0.3)^2 + a sin(2 pi u / p) reaches the trend's minimum u = 0.3."""
+    a, p, sigma = 1e-4, 1e-4, 0.02
+
+    def ripple(z):
+        u = np.mean(z)
+        return a * np.sin(2 * np.pi * u / p)
+
+    u = 0.5 * p * (1 + 2 * 3000)  # a trough of the cosine
+    assert 1 + 2 * np.pi * a / p * np.cos(2 * np.pi * u / p) < -5
+    z = np.full(3, u)
+    _, grad = Smoothed(_Map(knot_space, lambda z: np.mean(z) + ripple(z)), sigma).value_and_grad(z)
+    # d f / d u spread over the three coordinates of the uniform u.
+    assert float(np.sum(grad)) == pytest.approx(1.0, abs=10 * a / sigma)
+    loss = Smoothed(_Map(knot_space, lambda z: np.sum((z - 0.3) ** 2) + ripple(z)), sigma)
+    res = minimize(
+        loss,
+        {"force_knots": [8e5] * 3},
+        optimizer=optax.adam(optax.cosine_decay_schedule(0.1, 100)),
+        n_iter=100,
+        tol=1e-3,
+        print_fn=None,
+    )
+    assert res.converged
+    np.testing.assert_allclose(res.z, 0.3, atol=0.01)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--sigma", "0"], r"--sigma=0.0 must be > 0"),
+        (["--lo", "-0.1"], r"--lo=-0.1 m must be > 0"),
+        (["--lo", "0.44", "--hi", "0.36", "--start", "0.4"], "inverted"),
+        (["--start", "0.5"], "outside its bounds"),
+    ],
+)
+def test_blank_size_refuses_bad_input_before_it_runs(argv, message):
     from optim import blank_size
 
-    with pytest.raises(ValueError, match=r"--lo=0.3 m: time step .* exceeds the stable step"):
-        blank_size.main(["--quick", "--lo", "0.30"])
+    with pytest.raises(ValueError, match=message):
+        blank_size.main(["--quick", *argv])

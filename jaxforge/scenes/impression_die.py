@@ -187,6 +187,7 @@ def impression_die_setup(
     modulus_scale: float = 1.0,
     mass_scale: float = 10.0,
     cutoff_scale: float = 1.0,
+    dt_scale: float = 1.0,
     n_frames: int = 40,
     kernel: str = "wendland_c2",
     h_factor: float = 1.3,
@@ -194,7 +195,9 @@ def impression_die_setup(
     """Build the impression-die scene (see the module docstring).
 
     ``cutoff_scale >= 1`` widens the neighbour cutoff beyond the kernel support ``2h`` so that
-    :func:`scaled_blank` may enlarge the blank (and with it ``h``) by that factor.
+    :func:`scaled_blank` may enlarge the blank (and with it ``h``) by that factor; ``dt_scale <= 1`` shortens
+    the time step below the stable one of this blank so that :func:`scaled_blank` may shrink it (the stable
+    step goes as ``h``) by that factor.
     """
     _check_blank(blank_width, blank_height, dx)
     if gap < 0.0:
@@ -232,7 +235,9 @@ def impression_die_setup(
         kernel=kernel,
         save_fields=("x", "v", "eps_p", "von_mises", "pressure"),
     )
-    dt = scene_dt(material, h, dx)
+    if not 0.0 < dt_scale <= 1.0:
+        raise ValueError(f"dt_scale={dt_scale} must lie in (0, 1]")
+    dt = scene_dt(material, h, dx) * dt_scale
     params = make_params(
         material=material,
         dx=dx,
@@ -291,8 +296,8 @@ def scaled_blank(setup: Setup, width, height):
     bottom on the lower die's shoulders. The particle spacing becomes ``dx sqrt(s_x s_y)`` (``s`` the scale
     factors); masses ``rho0 dx^2 s_x s_y``, the smoothing length ``h`` and ``params.dx`` (contact radius)
     follow. ``h`` must stay within the static neighbour cutoff: build the scene with ``cutoff_scale`` at
-    least the largest ``sqrt(s_x s_y)`` used. The time step is not changed: keep the scale near 1 or
-    rebuild. Returns ``(params, state)``.
+    least the largest ``sqrt(s_x s_y)`` used. The time step is not changed, and the stable one goes as ``h``:
+    build the scene with ``dt_scale`` at most the smallest ``sqrt(s_x s_y)`` used. Returns ``(params, state)``.
     """
     info = setup.info
     sx = width / info["blank_width"]
@@ -329,6 +334,9 @@ _PARAMETERS = dict(
     modulus_scale=Parameter(1.0, "1", "factor on the elastic moduli K, G (speed-up; yield kept)", 1e-3, 1.0),
     mass_scale=Parameter(10.0, "1", "factor on the blank's density (mass scaling speed-up)", 1.0, 1e4),
     cutoff_scale=Parameter(1.0, "1", "neighbour cutoff over the kernel support, room for scaled_blank", 1.0, 2.0),
+    dt_scale=Parameter(
+        1.0, "1", "time step over the blank's stable one, room for scaled_blank to shrink it", 0.01, 1.0
+    ),
     n_frames=Parameter(40, "1", "number of saved frames", 1, 10000),
     kernel=Parameter("wendland_c2", "", "smoothing kernel"),
 )
