@@ -289,7 +289,7 @@ def main(argv=None):
         "history": res.history,
     }
     write_json(os.path.join(a.out, f"optim_blank_size_{size}.json"), result)
-    _plot(os.path.join(a.out, f"optim_blank_size_{size}.png"), sweep, res, a, h_opt, h_sweep)
+    _plot(os.path.join(a.out, f"optim_blank_size_{size}.png"), sweep, res, a, h_opt, h_sweep, h_cross)
     return result
 
 
@@ -330,7 +330,7 @@ def _fd_check(deficit_problem, a, size, argv):
     return result
 
 
-def _plot(path, sweep, res, a, h_opt, h_sweep):
+def _plot(path, sweep, res, a, h_opt, h_sweep, h_cross):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -368,7 +368,13 @@ def _plot(path, sweep, res, a, h_opt, h_sweep):
         "blank height [m]",
         (lambda u: a.lo + u * (a.hi - a.lo)) if a.method == "newton" else None,
         ("under-filling end", "filling end"),
+        cost=f"{a.nodes} forward runs each"
+        if a.method != "newton" and a.gradient == "smoothed"
+        else "one gradient evaluation each",
     )
+    if h_cross is not None:
+        bx.axhline(h_cross, color="C0", ls=":", label=f"sweep: fill crosses {a.target} at {h_cross:.4f} m")
+        bx.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -64,10 +64,20 @@ def report_search(res, criterion: str) -> None:
     print(f"{state} iterations ({criterion}; {res.wall_time_s:.1f} s)")
 
 
-def plot_search(ax, res, iterates, iterate_label: str, ylabel: str, bracket_value=None, bracket_names=(), fontsize=8):
+def plot_search(
+    ax,
+    res,
+    iterates,
+    iterate_label: str,
+    ylabel: str,
+    bracket_value=None,
+    bracket_names=(),
+    fontsize=8,
+    cost="one gradient evaluation each",
+):
     """The search's ``iterates`` against iteration on ``ax``, and for a :func:`~optim.problem.least_feasible`
     search the ends of its bracket, ``bracket_value(u)`` of each normalised end, named ``bracket_names``
-    (failing end, passing end)."""
+    (failing end, passing end); ``cost`` says what one iteration costs."""
     it = [r["iteration"] for r in res.history]
     ax.plot(it, iterates, "ko-", label=iterate_label)
     if bracket_value is not None:
@@ -79,7 +89,7 @@ def plot_search(ax, res, iterates, iterate_label: str, ylabel: str, bracket_valu
             ]
             if ends:
                 ax.plot(*zip(*ends), style, label=f"bracket: {name}")
-    ax.set_xlabel("iteration (one gradient evaluation each)")
+    ax.set_xlabel(f"iteration ({cost})")
     ax.set_ylabel(ylabel)
     ax.set_title("converged" if res.converged else "not converged", fontsize=9)
     ax.legend(fontsize=fontsize)
