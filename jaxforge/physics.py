@@ -254,11 +254,13 @@ def continuity(p: Pairs, v, mass):
     return -jnp.sum(_divergence_term(mass[p.j] * p.valid, _pair_diff(p, v), _grad_columns(p)), 1)
 
 
-def rate_sums(kernel, x, idx, h, v, mass, volume, correction: bool = False, min_det: float = 0.1):
+def rate_sums(kernel, x, idx, h, v, mass, volume, correction: bool = False, min_det: float = 0.1, moment_inverse=None):
     """``(L, drho/dt)`` of :func:`velocity_gradient` and :func:`continuity` on the geometry of :func:`pairs`,
     in one pass slot by slot (:func:`symmetric_slot_sum`: ``idx`` is a symmetric list); ``correction=True`` returns ``L`` times
-    :func:`gradient_correction`, whose moment matrix is summed in the same pass."""
+    :func:`gradient_correction`, whose moment matrix is summed in the same pass unless its inverse at ``x`` is
+    given as ``moment_inverse`` ``(N, dim, dim)`` (the one :func:`stress_correction` transposes)."""
     n, dim = x.shape
+    inline = correction and moment_inverse is None
 
     def pair(a, b, rij, r, valid, s):
         _, g = _kernel_terms(kernel, rij, r, valid, s["h"], with_w=False)
@@ -268,7 +270,7 @@ def rate_sums(kernel, x, idx, h, v, mass, volume, correction: bool = False, min_
             # Swapping the roles negates both dv and g: the other particle's term has the same products.
             vb = nbr["volume"] * valid
             out = {"L": _outer_terms(vb, dv, g), "div": _divergence_term(nbr["mass"] * valid, dv, g)}
-            if correction:
+            if inline:
                 out["M"] = _outer_terms(vb, [-c for c in rij], g)
             return out
 
@@ -276,13 +278,15 @@ def rate_sums(kernel, x, idx, h, v, mass, volume, correction: bool = False, min_
 
     zero = jnp.zeros(n, x.dtype)
     init = {"L": [[zero] * dim for _ in range(dim)], "div": zero}
-    if correction:
+    if inline:
         init["M"] = [[zero] * dim for _ in range(dim)]
     table = {"x": _columns(x), "v": _columns(v), "volume": volume, "mass": mass}
     sums = symmetric_slot_sum(idx, pair, init, table, {"h": h})
     L = _matrix(sums["L"])
-    if correction:
+    if inline:
         L = L @ _inverse_or_identity(_matrix(sums["M"]), min_det)
+    elif correction:
+        L = L @ moment_inverse
     return L, -sums["div"]
 
 

@@ -188,7 +188,7 @@ def make_step(config: Config, *, update_neighbors: bool = True) -> Callable:
             nbrs = nbrs.update(state.x - lo)
         dt = params.dt
         im = boundary.images(config, state.x, params.h, state.dies) if config.die_ghosts else None
-        acc, p, mat, contact = _total_acceleration(config, params, state, nbrs.idx, im)
+        acc, p, mat, contact, correction = _total_acceleration(config, params, state, nbrs.idx, im)
         v = _hold_clamped(state, state.v + dt * acc)
         x = state.x + dt * v
         L, drho = physics.rate_sums(
@@ -200,6 +200,8 @@ def make_step(config: Config, *, update_neighbors: bool = True) -> Callable:
             state.mass,
             state.mass / state.rho,
             correction=config.gradient_correction,
+            # The momentum correction's moment matrix is the same (no die images with gradient_correction).
+            moment_inverse=None if correction is None else jnp.swapaxes(correction, -1, -2),
         )
         if config.die_ghosts:
             kernel = get_kernel(config.kernel)
@@ -235,10 +237,10 @@ def _kernel_correction(config: Config, params: Params, state: State, idx, images
 
 
 def _total_acceleration(config: Config, params: Params, state: State, idx, images=None):
-    """Internal, contact and gravity acceleration, with the pair data, material columns and contact result.
-    With ``Config.die_ghosts`` the die images (:func:`boundary.images` at ``state``) act too; the step passes
-    the ``images`` it also uses for the rates. With ``Config.momentum_correction`` the stress divergence uses
-    the corrected kernel gradients."""
+    """Internal, contact and gravity acceleration, with the pair data, material columns, contact result and the
+    stress divergence's kernel correction (``None`` without ``Config.momentum_correction``). With
+    ``Config.die_ghosts`` the die images (:func:`boundary.images` at ``state``) act too; the step passes the
+    ``images`` it also uses for the rates."""
     if config.die_ghosts and images is None:
         images = boundary.images(config, state.x, params.h, state.dies)
     correction = _kernel_correction(config, params, state, idx, images) if config.momentum_correction else None
@@ -265,7 +267,7 @@ def _total_acceleration(config: Config, params: Params, state: State, idx, image
         )
         acc = acc + acc_img
     contact = die_contact(config, params, state.x, state.v, state.mass, c_l, state.dies, image_force=image_force)
-    return acc + contact.acc + params.gravity, p, mat, contact
+    return acc + contact.acc + params.gravity, p, mat, contact, correction
 
 
 def accelerations(config: Config, params: Params, state: State, nbrs):
