@@ -35,7 +35,7 @@ import numpy as np
 
 from jaxforge.errors import require_finite, require_positive
 from jaxforge.registry import registry
-from jaxforge.safe import safe_div, safe_norm
+from jaxforge.safe import safe_div, safe_norm, soft_ramp
 
 
 def _scalar(value):
@@ -261,7 +261,7 @@ class StopForceParams(NamedTuple):
         stop_frequency: ``omega_s`` [rad/s], the stops' stiffness ``k_s = mass omega_s^2`` [N/m] (2D: N/m per
             metre of depth with the die's mass per metre). The stable step keeps ``omega_s dt <= 0.5``.
         stop_damping: ``zeta_s``, the stops' damping ratio, ``c_s = 2 zeta_s mass omega_s`` [N s/m].
-        stop_width: ``w`` [m], the penetration over which the damping switches on (``tanh(pen / w)``).
+        stop_width: ``w`` [m], the penetration over which the stiffness and damping switch on.
     """
 
     friction: jnp.ndarray
@@ -280,10 +280,11 @@ class StopForce(Force):
     """A force-driven die (as :class:`Force`) whose stroke ends on stiff elastic stops instead of a hard clamp.
 
     Past the stroke, ``pen = s - stroke > 0`` (``s`` the travel along the axis), the stops push back with
-    ``R = max(k_s pen + c_s pen_dot tanh(pen / w), 0)`` [N], ``k_s = M omega_s^2``, ``c_s = 2 zeta_s M omega_s``
-    (a spring-damper whose damping grows in over the width ``w``, so ``R`` is continuous at the touch, as
-    :mod:`jaxforge.contact.hunt_crossley`'s). Under a steady load ``L = F + (M g + reaction) . axis`` the die
-    comes to rest at ``stroke + L / k_s`` with ``R = L``: the final position and the least gap keep a
+    ``R = max(k_s b(pen) + c_s pen_dot tanh(pen / w), 0)`` [N], ``k_s = M omega_s^2``, ``c_s = 2 zeta_s M omega_s``,
+    ``b`` :func:`jaxforge.safe.soft_ramp` of width ``w``: a spring-damper whose stiffness and damping grow in
+    over ``w``, so ``R`` and its slope are continuous at the touch (as
+    :mod:`jaxforge.contact.smooth_penalty`'s). Under a steady load ``L = F + (M g + reaction) . axis`` the die
+    comes to rest at ``stroke + L / k_s + w / 2`` with ``R = L``: the final position and the least gap keep a
     derivative ``1 / k_s`` with respect to the force, where :class:`Force`'s clamp has none, and
     :meth:`stop_reaction` gives the force margin. Limit: ``omega_s -> inf`` is :class:`Force`'s hard stop.
     """
@@ -325,7 +326,7 @@ class StopForce(Force):
         pen = jnp.where(touching, pen, 0.0)
         k = p.mass * p.stop_frequency**2
         c = 2.0 * p.stop_damping * p.mass * p.stop_frequency
-        push = k * pen + c * jnp.dot(velocity, axis) * jnp.tanh(pen / p.stop_width)
+        push = k * soft_ramp(pen, p.stop_width) + c * jnp.dot(velocity, axis) * jnp.tanh(pen / p.stop_width)
         return jnp.where(touching, jnp.maximum(push, 0.0), 0.0)
 
     def update(self, p, offset, velocity, reaction, t, dt, gravity):

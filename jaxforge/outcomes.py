@@ -55,11 +55,14 @@ from jaxforge.geometry import Polygon, batched_sdf
 from jaxforge.kernels import get_kernel
 from jaxforge.model import material_columns
 from jaxforge.motions import Fixed
-from jaxforge.safe import safe_norm
+from jaxforge.safe import safe_norm, smooth_step
 
 CLOSURE_TOL = 0.05
 FILL_RADIUS = 1.0
 SMOOTH_WIDTH = 0.1
+# Half-width of the smooth flash indicator's step [dx]: particles resting on the cavity wall (centres dx/2 inside)
+# count exactly zero.
+FLASH_WIDTH = 0.25
 SURFACE_SHEPARD = 0.85
 INTERIOR_SHEPARD = 0.95
 LAP_DIE_DISTANCE = 1.5
@@ -212,7 +215,9 @@ def underfill_regions(setup, x, max_regions: int = 5) -> list[dict] | None:
 
 def flash_indicator(setup, x, *, smooth: bool = False):
     """Per particle: 1 where its centre lies between the flash lands (outside the cavity, beyond its
-    half-width), else 0; sigmoids of width ``0.1 dx`` when ``smooth``. ``None`` without a cavity."""
+    half-width), else 0; when ``smooth``, :func:`jaxforge.safe.smooth_step` of half-width ``FLASH_WIDTH dx``
+    across each edge, so that a particle further than that inside the cavity counts exactly 0 (no flash is
+    exactly no flash, with no tail of far particles). ``None`` without a cavity."""
     if setup.facts.cavity is None:
         return None
     poly = Polygon(tuple(map(tuple, setup.facts.cavity)))
@@ -220,8 +225,8 @@ def flash_indicator(setup, x, *, smooth: bool = False):
     phi = batched_sdf(poly)(x)
     lateral = jnp.abs(x[:, 0] - float(setup.facts.cavity_center_x)) - float(setup.facts.cavity_half_width)
     if smooth:
-        w = SMOOTH_WIDTH * _dx(setup)
-        return jax.nn.sigmoid(phi / w) * jax.nn.sigmoid(lateral / w)
+        w = FLASH_WIDTH * _dx(setup)
+        return smooth_step(phi / w) * smooth_step(lateral / w)
     return ((phi > 0.0) & (lateral > 0.0)).astype(x.dtype)
 
 

@@ -6,7 +6,7 @@ Scene: a 6 x 2 block of particles (``dx = 1 cm``, Al-6061/1000) on a fixed floor
 driven down (axis ``(0, -1)``) by a constant force, with gravity. Stops of ``omega_s = 3000 rad/s`` (``k_s =
 M omega_s^2``), critically damped, ``omega_s dt = 0.05``.
 
-* Stops short of the block (stroke 3 mm): the die rests at ``stroke + (F + M g) / k_s`` and the stops carry
+* Stops short of the block (stroke 3 mm): the die rests at ``stroke + (F + M g) / k_s + w / 2`` and the stops carry
   ``F + M g``, both to 1e-3; d(final position)/dF is ``1 / k_s`` by reverse mode and by central differences at
   relative steps 1e-2 and 1e-3 (to 1 %, the bound asked is 20 %), where the hard stop gives exactly 0.
 * Stops past the block's top (an elastic block 0.2 mm below the die, stroke 0.7 mm, ``omega_s = 1e4 rad/s``,
@@ -71,9 +71,9 @@ def test_die_rests_on_its_stops_at_the_spring_deflection():
     mass, force, stroke = 1.0, 2000.0, 0.003
     config, params, state = press(stroke, force, mass)
     run = jf.simulate(config, params, state, n_steps=600, save_every=600)
-    k = mass * OMEGA**2
+    k, w = mass * OMEGA**2, float(params.dies[1].stop_width)
     s_end = float(travel(run.state.dies.offset[1]))
-    assert s_end == pytest.approx(stroke + (force + mass * G) / k, rel=1e-3)
+    assert s_end == pytest.approx(stroke + (force + mass * G) / k + 0.5 * w, rel=1e-3)
     assert float(np.max(np.abs(np.asarray(run.trajectory.die_force)[:, 1]))) == 0.0  # never touched the block
     spec, p = config.dies[1], params.dies[1]
     reaction = np.asarray(

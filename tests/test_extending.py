@@ -80,10 +80,10 @@ class LinearSpring(ContactLaw):
     def normal_force(self, delta, vn, mass, omega, params):
         return jnp.where(delta > 0.0, mass * omega**2 * delta, 0.0)
 
-    def spring_force(self, delta, mass, omega):
+    def spring_force(self, delta, mass, omega, params):
         return mass * omega**2 * delta
 
-    def spring_energy(self, delta, mass, omega):
+    def spring_energy(self, delta, mass, omega, params):
         return jnp.where(delta > 0.0, 0.5 * mass * omega**2 * delta**2, 0.0)
 
 
@@ -209,7 +209,7 @@ def test_contact_law_energy_is_the_integral_of_its_force():
     law = jf.Config(dim=2, domain=((0, 0), (1, 1)), cutoff=0.1, contact="test_linear_spring").contact
     delta = jnp.linspace(-1e-3, 2e-3, 7)
     mass, omega = 0.3, 1e4
-    force = jax.vmap(jax.grad(lambda d: law.spring_energy(d, mass, omega)))(delta)
+    force = jax.vmap(jax.grad(lambda d: law.spring_energy(d, mass, omega, None)))(delta)
     np.testing.assert_allclose(force, law.normal_force(delta, 0.0 * delta, mass, omega, None), rtol=1e-6, atol=1e-9)
 
 

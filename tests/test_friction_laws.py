@@ -35,7 +35,7 @@ from floor_row import floor_row
 
 import jaxforge as jf
 from jaxforge.contact import FRICTION_LAWS, Coulomb, Norton, RegularisedCoulomb, Tresca
-from jaxforge.solver import allocate_neighbors, rollout, stable_dt
+from jaxforge.solver import allocate_neighbors, rollout
 
 DX, V0, G, N_STEPS, SAVE = 0.01, 0.2, 9.81, 1000, 100
 RHO, SIGMA_Y = 2700.0, 55200.0  # al6061(0.001)
@@ -106,21 +106,39 @@ def test_laws_are_registered_and_check_their_settings():
         Tresca(onset_pressure=0.0)
 
 
-def test_regularised_coulomb_tends_to_coulomb_and_bounds_the_step():
-    mu, fn, mass, dt = 0.3, jnp.array([0.0, 2.0, 2.0, 2.0]), jnp.ones(4), 1e-5
-    vt = jnp.array([0.5, 0.5, 1e-9, 1e-3])
-    coulomb_ft, _ = Coulomb().magnitude(mu, fn, vt, mass, dt)
-    sharp_ft, _ = RegularisedCoulomb(v_eps=1e-12).magnitude(mu, fn, vt, mass, dt)
-    np.testing.assert_allclose(sharp_ft, coulomb_ft, rtol=1e-6)
-    # Where pressed by gravity alone the step bound is v_eps / (mu g); the solver's stable step takes it.
+def test_regularised_coulomb_tends_to_coulomb_and_its_cap_is_smooth():
+    mu, fn, mass = 0.3, jnp.array([0.0, 2.0, 2.0, 2.0]), jnp.ones(4)
+    vt = jnp.array([0.5, 0.5, 1e-3, 0.1])
+    for dt in (1e-5, 1e-8):
+        coulomb_ft, _ = Coulomb().magnitude(mu, fn, vt, mass, dt)
+        sharp_ft, _ = RegularisedCoulomb(v_eps=1e-12).magnitude(mu, fn, vt, mass, dt)
+        # Below both of Coulomb's bounds, and Coulomb's force to the relative v* / |v_t|, v* = mu f_n dt / m.
+        assert np.all(np.asarray(sharp_ft) <= np.asarray(coulomb_ft) * (1 + 1e-12))
+        v_star = mu * fn * dt / mass
+        np.testing.assert_allclose(sharp_ft, coulomb_ft, rtol=float(np.max(v_star / vt)) + 1e-7)
+    # Through the switch from slip to stick (m |v_t| / dt = mu f_n at |v_t| = v*) the force has one slope,
+    # where Coulomb's min jumps from slope m / dt to 0.
+    dt, fn1, m1 = 1e-5, 2.0, 1.0
+    v_star = mu * fn1 * dt / m1
+
+    def ft(law, v):
+        return law.magnitude(mu, jnp.asarray(fn1), v, jnp.asarray(m1), dt)[0]
+
+    for law, kink in ((RegularisedCoulomb(v_eps=1e-12), False), (Coulomb(), True)):
+        left, right = (float(jax.grad(lambda v: ft(law, v))(jnp.asarray(v_star * f))) for f in (1 - 1e-6, 1 + 1e-6))
+        assert (abs(left - right) > 0.5 * m1 / dt) == kink, (law.name, left, right)
+
+
+def test_regularised_coulomb_is_stable_far_beyond_its_dashpot_step():
+    # The sliding row at v_eps = 10 um/s: the law's dashpot alone would need dt < v_eps / (mu g) = 3.4 us, the
+    # row's step is larger; it slows, never reverses, and comes to rest.
     law = RegularisedCoulomb(v_eps=1e-5)
-    config, params, state = sliding_row(law, 0.3)
-    settled = jf.simulate(config, params, state, n_steps=200, save_every=200).state
-    bound = 1e-5 / (0.3 * G)
-    assert bound < float(params.dt)
-    assert stable_dt(config, params, settled) == pytest.approx(bound, rel=0.3)
-    with pytest.raises(ValueError, match="exceeds the stable step"):
-        jf.simulate(config, params, settled, n_steps=1, save_every=1)
+    config, params, state = sliding_row(law, 0.3, speed=0.02)
+    assert float(params.dt) > 1e-5 / (0.3 * G)
+    run = jf.simulate(config, params, state, n_steps=1000, save_every=50)
+    _, v = mean_speed(run)
+    assert np.all(v >= -1e-9) and np.all(np.diff(v) <= 1e-9)
+    assert v[-1] < 1e-3 * 0.02
 
 
 def test_shear_laws_are_zero_out_of_contact_and_continuous_at_the_touch():
@@ -133,9 +151,9 @@ def test_shear_laws_are_zero_out_of_contact_and_continuous_at_the_touch():
     ctx = FrictionContext(jnp.zeros(3), mat, config.material_model, params.dx, 2)
     fn = jnp.array([0.0, 1e-9, 1e-3])
     for law in (Tresca(), Norton()):
-        ft, _ = law.magnitude(0.5, fn, jnp.full(3, 0.1), jnp.full(3, MASS), 1.0, ctx)
+        ft, _ = law.magnitude(0.5, fn, jnp.full(3, 0.1), jnp.full(3, MASS), params.dt, ctx)
         assert float(ft[0]) == 0.0
-        assert 0.0 < float(ft[1]) < 1e-6 * float(ft[2])
+        assert 0.0 < float(ft[1]) <= 1.001e-6 * float(ft[2])  # linear in f_n at the touch (tanh)
 
 
 @pytest.fixture(scope="module")

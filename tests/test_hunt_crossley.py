@@ -16,7 +16,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from floor_row import floor_row
+from floor_row import bounce
 
 import jaxforge as jf
 from jaxforge.contact import CONTACT_LAWS, HuntCrossley, Penalty
@@ -61,24 +61,10 @@ def test_restitution_relation_matches_the_contact_ode(e):
     assert damping_number(0.999) == pytest.approx(1.5e-3, rel=2e-3)
 
 
-def dropped_row(law, speed, gap=0.02 * DX):
-    config, params, state = floor_row(contact=law, v=(0.0, -speed), lift=gap, speed=speed, dt_factor=1 / 8)
-    n_steps = int(round((gap / speed + 2.0 * np.pi * DX / 198.0) / float(params.dt)))  # c_L = 198 m/s
-    return config, params, state, n_steps
-
-
 @pytest.mark.parametrize("speed", [0.5, 1.0])
 def test_dropped_row_bounces_with_the_implied_restitution(speed):
     law = HuntCrossley(restitution=0.8, impact_speed=0.5)
-    config, params, state, n_steps = dropped_row(law, speed)
-    run = jf.simulate(config, params, state, n_steps=n_steps, save_every=1)
-    y = np.asarray(run.trajectory.frames["x"])[..., 1].mean(-1)
-    vy = np.asarray(run.trajectory.frames["v"])[..., 1].mean(-1)
-    touching = y < 0.5 * DX
-    first = int(np.argmax(touching))
-    last = first + int(np.argmax(~touching[first:]))
-    assert 0 < first < last < y.size - 1, "the row touched and left the die within the run"
-    v_in, v_out = -vy[first - 1], vy[last]
+    v_in, v_out = bounce(law, speed)
     expected = law.restitution_at(v_in)
     assert expected == pytest.approx(0.8 if speed == 0.5 else 0.664, abs=0.01)
     assert v_out / v_in == pytest.approx(expected, rel=0.01)

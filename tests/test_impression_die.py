@@ -132,8 +132,11 @@ def test_scaled_blank_is_differentiable(setup):
         x = st.x + jnp.array([0.0, idie.LOWER_DEPTH])
         return outcomes.flash_mass_fraction(setup, x, st.mass, smooth=True)
 
-    # At this width the outermost columns sit at the cavity's half-width, where the sigmoid is steep.
-    w, e = 0.75, 2e-4
+    # The width at which the outermost column's centres lie half-way across the flash step beyond the cavity's
+    # half-width, where the step is steep.
+    x_outer = float(jnp.max(setup.state.x[:, 0]))
+    target = idie.CAVITY_HALF_WIDTH + 0.5 * outcomes.FLASH_WIDTH * float(setup.facts.dx)
+    w, e = setup.facts.blank_width * target / x_outer, 2e-4
     fd = (flash_of_lifted(w + e) - flash_of_lifted(w - e)) / (2 * e)
     assert float(fd) > 0.0
     assert float(jax.jit(jax.grad(flash_of_lifted))(w)) == pytest.approx(float(fd), rel=0.05)

@@ -38,7 +38,7 @@ def test_exact_fill_is_full_without_flash(setup, cavity_lattice):
     assert float(outcomes.fill_fraction(setup, cavity_lattice)) == 1.0
     assert float(outcomes.fill_fraction(setup, cavity_lattice, smooth=True)) == pytest.approx(1.0, abs=5e-3)
     assert float(outcomes.flash_mass_fraction(setup, cavity_lattice, m)) == 0.0
-    assert float(outcomes.flash_mass_fraction(setup, cavity_lattice, m, smooth=True)) == pytest.approx(0.0, abs=1e-4)
+    assert float(outcomes.flash_mass_fraction(setup, cavity_lattice, m, smooth=True)) == 0.0  # no tail
     assert outcomes.underfill_regions(setup, cavity_lattice) == []
 
 
@@ -87,9 +87,17 @@ def test_smooth_outcomes_have_finite_nonzero_gradients(setup, cavity_lattice):
     pts = jnp.asarray(cavity_lattice[: len(cavity_lattice) // 2])
     m = jnp.full(pts.shape[0], RHO * DX**2)
     g_fill = jax.grad(lambda x: outcomes.fill_fraction(setup, x, smooth=True))(pts)
-    g_flash = jax.grad(lambda x: outcomes.flash_mass_fraction(setup, x + jnp.array([0.0, 0.3]), m, smooth=True))(pts)
-    for g in (g_fill, g_flash):
-        assert np.all(np.isfinite(np.asarray(g))) and float(jnp.max(jnp.abs(g))) > 0.0
+    assert np.all(np.isfinite(np.asarray(g_fill))) and float(jnp.max(jnp.abs(g_fill))) > 0.0
+    # Flash: a strip on the land whose first column straddles the cavity's edge within the step's half-width
+    # moves the flash where it is pushed across the edge, and particles deep in the cavity not at all.
+    w = outcomes.FLASH_WIDTH * DX
+    strip = np.array([[CAVITY_HALF_WIDTH + 0.5 * w + k * DX, 0.0] for k in range(3)])
+    both = jnp.asarray(np.concatenate([np.asarray(pts), strip]))
+    mb = jnp.full(both.shape[0], RHO * DX**2)
+    g_flash = np.asarray(jax.grad(lambda x: outcomes.flash_mass_fraction(setup, x, mb, smooth=True))(both))
+    assert np.all(np.isfinite(g_flash))
+    assert np.all(g_flash[: len(pts)] == 0.0)
+    assert g_flash[len(pts), 0] > 0.0 and np.all(g_flash[len(pts) + 1 :, 0] == 0.0)
 
 
 def _trajectory(t, travel, force, n_dies=2, k=1):

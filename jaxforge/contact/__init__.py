@@ -4,10 +4,12 @@ The protocols, registries and :func:`die_contact` are in :mod:`jaxforge.contact.
 them); each law is one file, registered by name:
 
 * normal laws: :class:`Penalty` (``"penalty"``, the default: spring and dashpot), :class:`HuntCrossley`
-  (``"hunt_crossley"``: damping that grows with the penetration, no jump at the first touch);
+  (``"hunt_crossley"``: damping that grows with the penetration, no jump at the first touch),
+  :class:`SmoothPenalty` (``"smooth_penalty"``: spring and dashpot switched on over a stated width);
 * friction laws: :class:`Coulomb` (``"coulomb"``, the default: ``min(mu f_n, m |v_t| / dt)``),
   :class:`RegularisedCoulomb` (``"regularised_coulomb"``: ``mu f_n tanh(|v_t| / v_eps)``), :class:`Tresca`
-  (``"tresca"``: shear factor ``m k``), :class:`Norton` (``"norton"``: viscoplastic ``alpha K |dv|^p``).
+  (``"tresca"``: shear factor ``m k``), :class:`Norton` (``"norton"``: viscoplastic ``alpha K |dv|^p``); the
+  last three cap their force smoothly (:func:`smooth_sticking_limit`).
 """
 
 from jaxforge.contact.base import (
@@ -27,6 +29,7 @@ from jaxforge.contact.base import (
     pressure_switch,
     register_contact_law,
     register_friction_law,
+    smooth_sticking_limit,
     sticking_limit,
 )
 from jaxforge.contact.coulomb import Coulomb
@@ -34,6 +37,7 @@ from jaxforge.contact.hunt_crossley import HuntCrossley
 from jaxforge.contact.norton import Norton
 from jaxforge.contact.penalty import Penalty
 from jaxforge.contact.regularised_coulomb import RegularisedCoulomb
+from jaxforge.contact.smooth_penalty import SmoothPenalty
 from jaxforge.contact.tresca import Tresca
 
 __all__ = [
@@ -48,6 +52,7 @@ __all__ = [
     "Norton",
     "Penalty",
     "RegularisedCoulomb",
+    "SmoothPenalty",
     "Tresca",
     "contact_area",
     "die_contact",
@@ -59,5 +64,6 @@ __all__ = [
     "pressure_switch",
     "register_contact_law",
     "register_friction_law",
+    "smooth_sticking_limit",
     "sticking_limit",
 ]

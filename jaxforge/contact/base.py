@@ -42,10 +42,10 @@ class ContactLaw:
     def normal_force(self, delta, vn, mass, omega, params):
         raise NotImplementedError
 
-    def spring_force(self, delta, mass, omega):
+    def spring_force(self, delta, mass, omega, params):
         raise NotImplementedError
 
-    def spring_energy(self, delta, mass, omega):
+    def spring_energy(self, delta, mass, omega, params):
         raise NotImplementedError
 
 
@@ -101,6 +101,19 @@ def sticking_limit(slide, mass, vt_mag, dt):
     reverses the slip within a step."""
     stick = mass * vt_mag / dt
     return jnp.minimum(slide, stick), stick < slide
+
+
+def smooth_sticking_limit(slide, mass, vt_mag, dt):
+    """``slide stick / (slide + stick)``, ``stick = m |v_t| / dt``, and where ``stick < slide`` (sticking): the
+    smooth laws' cap (:mod:`~jaxforge.contact.regularised_coulomb`, :mod:`~jaxforge.contact.tresca`,
+    :mod:`~jaxforge.contact.norton`). The harmonic mean of the two forces lies below both, so friction never
+    reverses the slip within a step at any ``dt``, and it is smooth where :func:`sticking_limit`'s ``min`` has
+    a kink at the switch from slip to stick. It is the sliding force to a relative ``slide / stick``: while
+    sliding the force is ``slide (1 - v* / |v_t|)`` to first order, ``v* = slide dt / m`` the slip speed that
+    one step's friction removes; below ``v*`` each step shrinks the slip to ``|v_t|^2 / (|v_t| + v*)``, so a
+    particle that would stick comes to rest within a few steps instead of in one."""
+    stick = mass * vt_mag / dt
+    return safe_div(slide * stick, slide + stick), stick < slide
 
 
 FRICTION_LAWS, register_friction_law, get_friction_law = registry("friction law", FrictionLaw)
@@ -181,10 +194,10 @@ def die_contact(
         if split:
             # The spring part is m omega^2 delta wherever delta > 0, the damping part the rest of the normal force
             # (all of it but the spring where the force is clipped at zero), so the spring's work is its energy.
-            f_damp = jnp.where(delta > 0.0, fn - config.contact.spring_force(delta, mass, omega), 0.0)
+            f_damp = jnp.where(delta > 0.0, fn - config.contact.spring_force(delta, mass, omega, params), 0.0)
             damping.append(f_damp[:, None] * n)
             friction.append(-f_t)
-            spring_energy = spring_energy + config.contact.spring_energy(delta, mass, omega)
+            spring_energy = spring_energy + config.contact.spring_energy(delta, mass, omega, params)
             pushing.append(fn > 0.0)
             sticking.append((fn > 0.0) & stick)
     reaction = jnp.stack(reactions) if reactions else jnp.zeros((0, x.shape[1]), x.dtype)

@@ -97,8 +97,8 @@ class HuntCrossley(ContactLaw):
         spring = mass * omega**2 * delta
         return jnp.where(delta > 0.0, jnp.maximum(spring * (1.0 - self.damping * vn), 0.0), 0.0)
 
-    def spring_force(self, delta, mass, omega):
+    def spring_force(self, delta, mass, omega, params):
         return mass * omega**2 * delta
 
-    def spring_energy(self, delta, mass, omega):
+    def spring_energy(self, delta, mass, omega, params):
         return jnp.where(delta > 0.0, 0.5 * mass * omega**2 * delta**2, 0.0)

@@ -2,7 +2,8 @@
 speed as a power.
 
 Per particle ``f_t = alpha K |dv|^p A chi`` [N] opposing the slip ``dv`` (the tangential velocity relative
-to the die [m/s]), capped at the force that stops the slip within the step:
+to the die [m/s]), capped smoothly by the force that stops the slip within the step
+(:func:`~jaxforge.contact.base.smooth_sticking_limit`):
 
 * ``alpha`` the die's ``friction`` coefficient (dimensionless);
 * ``K`` the consistency [Pa (s/m)^p] and ``p`` the sensitivity (dimensionless, ``0 < p <= 1``), settings
@@ -31,7 +32,7 @@ from jaxforge.contact.base import (
     contact_area,
     pressure_switch,
     register_friction_law,
-    sticking_limit,
+    smooth_sticking_limit,
 )
 from jaxforge.contact.tresca import shear_yield
 
@@ -39,7 +40,7 @@ from jaxforge.contact.tresca import shear_yield
 @register_friction_law
 @dataclass(frozen=True)
 class Norton(FrictionLaw):
-    """``min(alpha K |dv|^p A tanh(p_c / p_on), m |dv| / dt)`` (see the module docstring)."""
+    """``alpha K |dv|^p A tanh(p_c / p_on)`` under the smooth sticking cap (see the module docstring)."""
 
     name: ClassVar[str] = "norton"
     uses_context: ClassVar[bool] = True
@@ -63,4 +64,4 @@ class Norton(FrictionLaw):
         onset = shear_yield(ctx) if self.onset_pressure is None else self.onset_pressure
         power = vt_mag * (vt_mag**2 + self.slip_floor**2) ** (0.5 * (self.sensitivity - 1.0))
         slide = mu * self.consistency * power * area * pressure_switch(fn, area, onset)
-        return sticking_limit(slide, mass, vt_mag, dt)
+        return smooth_sticking_limit(slide, mass, vt_mag, dt)

@@ -29,8 +29,8 @@ class Penalty(ContactLaw):
         f_spring = mass * omega**2 * delta - 2.0 * params.contact_damping * mass * omega * vn
         return jnp.where(delta > 0.0, jnp.maximum(f_spring, 0.0), 0.0)
 
-    def spring_force(self, delta, mass, omega):
+    def spring_force(self, delta, mass, omega, params):
         return mass * omega**2 * delta
 
-    def spring_energy(self, delta, mass, omega):
+    def spring_energy(self, delta, mass, omega, params):
         return jnp.where(delta > 0.0, 0.5 * mass * omega**2 * delta**2, 0.0)

@@ -1,6 +1,7 @@
 """Tresca (shear factor) friction: ``tau = m k``, a fraction of the workpiece's shear yield stress.
 
-Per particle ``f_t = m k A chi`` [N] opposing the slip, capped at the force that stops the slip within the step:
+Per particle ``f_t = m k A chi`` [N] opposing the slip, capped smoothly by the force that stops the slip within the step
+(:func:`~jaxforge.contact.base.smooth_sticking_limit`):
 
 * ``m`` the die's ``friction`` coefficient, read as the shear factor (dimensionless, ``0 <= m <= 1``:
   0 frictionless, 1 sticking friction, the workpiece shearing under the die);
@@ -31,7 +32,7 @@ from jaxforge.contact.base import (
     contact_area,
     pressure_switch,
     register_friction_law,
-    sticking_limit,
+    smooth_sticking_limit,
 )
 
 
@@ -43,7 +44,7 @@ def shear_yield(ctx):
 @register_friction_law
 @dataclass(frozen=True)
 class Tresca(FrictionLaw):
-    """``min(m k A tanh(p / p_on), m |v_t| / dt)``; ``onset_pressure`` ``p_on`` [Pa], ``None``: ``k``."""
+    """``m k A tanh(p / p_on)`` under the smooth sticking cap; ``onset_pressure`` ``p_on`` [Pa], ``None``: ``k``."""
 
     name: ClassVar[str] = "tresca"
     uses_context: ClassVar[bool] = True
@@ -56,4 +57,4 @@ class Tresca(FrictionLaw):
     def magnitude(self, mu, fn, vt_mag, mass, dt, ctx):
         k, area = shear_yield(ctx), contact_area(ctx)
         onset = k if self.onset_pressure is None else self.onset_pressure
-        return sticking_limit(mu * k * area * pressure_switch(fn, area, onset), mass, vt_mag, dt)
+        return smooth_sticking_limit(mu * k * area * pressure_switch(fn, area, onset), mass, vt_mag, dt)

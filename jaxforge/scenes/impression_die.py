@@ -198,6 +198,7 @@ def impression_die_setup(
     contact_law: str = "penalty",
     die_stop: str = "clamp",
     stop_frequency: float = 5.0e3,
+    stop_width: float = 2.0e-5,
 ) -> Setup:
     """Build the impression-die scene (see the module docstring).
 
@@ -206,7 +207,8 @@ def impression_die_setup(
     blank starting at ``temperature`` [K] (``hardening`` then plays no part). ``friction_law`` and
     ``contact_law`` name the die laws (:mod:`jaxforge.contact`; ``friction`` is the Coulomb coefficient or
     the Tresca factor), ``die_stop="contact"`` lands the ram on elastic stops of frequency
-    ``stop_frequency`` [rad/s] (:class:`jaxforge.motions.StopForce`) instead of clamping it on them.
+    ``stop_frequency`` [rad/s] whose stiffness and damping switch on over ``stop_width`` [m]
+    (:class:`jaxforge.motions.StopForce`) instead of clamping it on them.
 
     ``cutoff_scale >= 1`` widens the neighbour cutoff beyond the kernel support ``2h`` so that
     :func:`scaled_blank` may enlarge the blank (and with it ``h``) by that factor; ``dt_scale <= 1`` shortens
@@ -232,7 +234,7 @@ def impression_die_setup(
         # Mass scaling is an inertia device: the heat capacity per volume rho c stays the real one.
         material = material._replace(c=material.c / mass_scale)
     ram = Force(axis=(0.0, -1.0)) if die_stop == "clamp" else StopForce(axis=(0.0, -1.0))
-    stop = {} if die_stop == "clamp" else {"stop_frequency": stop_frequency}
+    stop = {} if die_stop == "clamp" else {"stop_frequency": stop_frequency, "stop_width": stop_width}
 
     bottom = -LOWER_DEPTH
     top = bottom + blank_height
@@ -368,9 +370,10 @@ _PARAMETERS = dict(
     ),
     temperature=Parameter(293.15, "K", "initial blank temperature (flow materials only)", 0.0, 5000.0),
     friction_law=Parameter("coulomb", "", "die friction law: coulomb, regularised_coulomb, tresca, norton"),
-    contact_law=Parameter("penalty", "", "die contact law: penalty, hunt_crossley"),
+    contact_law=Parameter("penalty", "", "die contact law: penalty, hunt_crossley, smooth_penalty"),
     die_stop=Parameter("clamp", "", "the ram on its stops: 'clamp' (hard stop) or 'contact' (elastic stops)"),
     stop_frequency=Parameter(5.0e3, "rad/s", "frequency of the elastic stops (die_stop='contact')", 1.0, 1e7),
+    stop_width=Parameter(2.0e-5, "m", "width over which the elastic stops switch on (die_stop='contact')", 1e-9, 1e-2),
 )
 
 
