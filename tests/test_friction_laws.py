@@ -125,7 +125,8 @@ def test_regularised_coulomb_tends_to_coulomb_and_its_cap_is_smooth():
         return law.magnitude(mu, jnp.asarray(fn1), v, jnp.asarray(m1), dt)[0]
 
     for law, kink in ((RegularisedCoulomb(v_eps=1e-12), False), (Coulomb(), True)):
-        left, right = (float(jax.grad(lambda v: ft(law, v))(jnp.asarray(v_star * f))) for f in (1 - 1e-6, 1 + 1e-6))
+        grad = jax.grad(lambda v, law=law: ft(law, v))
+        left, right = (float(grad(jnp.asarray(v_star * f))) for f in (1 - 1e-6, 1 + 1e-6))
         assert (abs(left - right) > 0.5 * m1 / dt) == kink, (law.name, left, right)
 
 

@@ -85,7 +85,6 @@ def test_excess_on_the_lands_is_flash(setup, cavity_lattice):
 
 def test_smooth_outcomes_have_finite_nonzero_gradients(setup, cavity_lattice):
     pts = jnp.asarray(cavity_lattice[: len(cavity_lattice) // 2])
-    m = jnp.full(pts.shape[0], RHO * DX**2)
     g_fill = jax.grad(lambda x: outcomes.fill_fraction(setup, x, smooth=True))(pts)
     assert np.all(np.isfinite(np.asarray(g_fill))) and float(jnp.max(jnp.abs(g_fill))) > 0.0
     # Flash: a strip on the land whose first column straddles the cavity's edge within the step's half-width

@@ -86,7 +86,9 @@ def test_damping_reaches_the_penalty_ratio_where_hunt_crossley_grows_with_depth(
     vn = -jnp.array([1e-3, 1e-2, 0.1, 1.0, 10.0])
     dashpot = 2.0 * float(PARAMS.contact_damping) * MASS * OMEGA * np.abs(np.asarray(vn))
     spring = np.asarray(law.spring_force(delta, MASS, OMEGA, PARAMS))
-    np.testing.assert_allclose(np.asarray(law.normal_force(delta, vn, MASS, OMEGA, PARAMS)) - spring, dashpot, rtol=1e-3)
+    np.testing.assert_allclose(
+        np.asarray(law.normal_force(delta, vn, MASS, OMEGA, PARAMS)) - spring, dashpot, rtol=1e-3
+    )
     # Hunt-Crossley's dashpot is c m omega^2 delta |v_n|: a damping ratio c omega delta / 2 at every speed,
     # proportional to the depth, against the penalty law's zeta.
     for depth in (5 * w, 50 * w):

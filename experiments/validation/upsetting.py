@@ -156,7 +156,7 @@ def uniform_stress_transmission(width, correction, h_factor, dx=0.02):
     _, per_die = jax.jit(boundary.momentum, static_argnums=0)(
         kernel, im, st.x, nbrs.idx, h, st.mass, st.rho, S, P, st.dies, None, C
     )
-    area = np.pi * s.facts.blank_width_lattice ** 2 / 4
+    area = np.pi * s.facts.blank_width_lattice**2 / 4
     return float(-np.asarray(per_die)[1, :, 2].sum()) / (sy * area)
 
 
