@@ -77,6 +77,7 @@ class BlankSizeSettings:
     """The settings of :func:`find_blank_size` and :func:`fd_check` (one command-line option each)."""
 
     size: str = common.size_setting()
+    model: str = common.model_setting()
     force: float = common.setting(8.0e5, "press force once ramped up [N]")
     end_time: float = common.setting(0.05, "simulated time [s]")
     lo: float = common.setting(0.30, "smallest blank height [m]")
@@ -163,7 +164,7 @@ def blank_scene(s: BlankSizeSettings) -> BlankScene:
     cutoff_scale = float(np.sqrt(max(hi, 0.40) / 0.40)) * 1.001
     dt_scale = float(np.sqrt(min(lo, 0.40) / 0.40))
     setup = common.impression_setup(
-        s.size, force=s.force, end_time=s.end_time, cutoff_scale=cutoff_scale, dt_scale=dt_scale
+        s.size, s.model, force=s.force, end_time=s.end_time, cutoff_scale=cutoff_scale, dt_scale=dt_scale
     )
     scene = BlankScene(setup, *blank_problem(setup, lo=s.lo, hi=s.hi, target=s.target, penalty=s.penalty))
     scene.loss.space.check({"blank_height": s.start})
@@ -175,7 +176,7 @@ def blank_scene(s: BlankSizeSettings) -> BlankScene:
     if not s.htol > 0:
         raise ValueError(f"--htol={s.htol} must be > 0")
     print(
-        f"impression-die-2d ({s.size}): dx={setup.facts.dx} m, {setup.state.x.shape[0]} particles, "
+        f"impression-die-2d ({s.size}, model {s.model}): dx={setup.facts.dx} m, {setup.state.x.shape[0]} particles, "
         f"{setup.n_steps} steps, force {s.force:.3g} N, blank width {setup.facts.blank_width} m"
     )
     return scene

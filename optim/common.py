@@ -40,11 +40,35 @@ IMPRESSION_SIZES = {
 }
 
 
-def impression_setup(size: str, **overrides) -> Setup:
-    """The ``impression-die-2d`` scene at ``size`` (a key of :data:`IMPRESSION_SIZES`) with ``overrides``."""
+# The forging models the scripts run (scene parameters of impression-die-2d): "paper" is the paper's
+# rate-independent Al 6061 with Coulomb friction, penalty contact and the ram clamped on its stop; "hot" is the
+# smooth hot-forging model: Al 6061 by Johnson-Cook at 723 K with adiabatic heating, regularised Coulomb
+# friction, smooth penalty contact and elastic stops.
+MODELS = {
+    "paper": {},
+    "hot": {
+        "material": "al6061",
+        "temperature": 723.0,
+        "friction_law": "regularised_coulomb",
+        "contact_law": "smooth_penalty",
+        "die_stop": "contact",
+    },
+}
+
+
+def impression_setup(size: str, model: str = "paper", **overrides) -> Setup:
+    """The ``impression-die-2d`` scene at ``size`` (a key of :data:`IMPRESSION_SIZES`) with the forging
+    ``model`` (a key of :data:`MODELS`) and ``overrides``."""
     if size not in IMPRESSION_SIZES:
         raise ValueError(f"unknown size {size!r}; known sizes: {sorted(IMPRESSION_SIZES)}")
-    return build("impression-die-2d", **{**IMPRESSION_SIZES[size], **overrides})
+    if model not in MODELS:
+        raise ValueError(f"unknown model {model!r}; known models: {sorted(MODELS)}")
+    return build("impression-die-2d", **{**IMPRESSION_SIZES[size], **MODELS[model], **overrides})
+
+
+def model_setting():
+    """The ``model`` field of an impression-die script's settings: a key of :data:`MODELS`."""
+    return setting("paper", "forging model of optim.common.MODELS ('hot': the smooth hot-forging laws)", choices=tuple(MODELS))
 
 
 def setting(default, help: str, **argparse_kw):

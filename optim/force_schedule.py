@@ -58,6 +58,7 @@ class ForceScheduleSettings:
     """The settings of :func:`find_force_schedule` (one command-line option each)."""
 
     size: str = common.size_setting()
+    model: str = common.model_setting()
     target_time: float = common.setting(0.05, "time by which the die must close [s]")
     knots: int = common.setting(4, "number of schedule knots")
     knot_end: float | None = common.setting(None, "time of the last knot [s] (default: run end)", type=float)
@@ -183,7 +184,7 @@ def find_force_schedule(settings: ForceScheduleSettings | None = None, **changes
     s = replace(settings or ForceScheduleSettings(), **changes)
     if not s.ftol > 0:
         raise ValueError(f"--ftol={s.ftol} must be > 0")
-    setup = common.impression_setup(s.size, end_time=s.target_time)
+    setup = common.impression_setup(s.size, s.model, end_time=s.target_time)
     t_run = setup.n_steps * float(setup.params.dt)
     dx = float(setup.facts.dx)
     knot_times = None if s.knot_end is None else np.linspace(0.0, s.knot_end, s.knots)

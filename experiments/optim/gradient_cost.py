@@ -6,7 +6,9 @@ Scenes (``--scene``): ``press-2d`` (10 x 10 particles, force-driven upper die, c
 or ``impression-die-2d`` (at ``--dx``, default 0.04 m: 140 particles, real moduli, the scene's mass scaling
 and 30 ms force ramp), run for ``n_steps`` with 10 saved frames (``save_every = n_steps / 10``). The outcome
 differentiated is the force-driven die's final travel with respect to the applied force (a factor on the
-scene's force schedule), yield stress, hardening modulus and friction.
+scene's force schedule), a flow-stress scale (a factor on the constants the material model's flow stress is
+proportional to: yield stress and hardening modulus for linear hardening) and friction. ``--model hot`` runs
+the impression die with the smooth hot-forging laws (:data:`optim.common.MODELS`).
 
 Memory is XLA's buffer assignment of the compiled program (``compiled.memory_analysis()``): temporaries
 plus arguments plus outputs, i.e. the peak device memory the program needs; it is known before running,
@@ -17,6 +19,7 @@ the output.
     python experiments/optim/gradient_cost.py            # 100 ... 10000 steps
     python experiments/optim/gradient_cost.py --quick    # smoke run, 20 and 40 steps
     python experiments/optim/gradient_cost.py --scene impression-die-2d --steps 100 1000 10000 --repeats 1
+    python experiments/optim/gradient_cost.py --scene impression-die-2d --model hot --force 2e6 --tag hot
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ import numpy as np
 import jaxforge as jf
 from jaxforge import outcomes
 from jaxforge.solver import allocate_neighbors, rollout
+from optim.common import MODELS
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # experiments/, for record.py
 import record  # noqa: E402
@@ -45,13 +49,18 @@ MODES = {"none": False, "per frame": True, "nested": "nested"}
 N_FRAMES = 10
 
 
-def with_values(params, theta, die: int):
-    """``params`` with ``theta = (force, sigma_y, H, friction)``: the force-driven die's schedule scaled so that
-    its largest value is ``force``, the material's yield and hardening, friction on every die."""
-    force, sigma_y, hardening, mu = theta
-    material = params.material._replace(
-        sigma_y=jnp.full_like(params.material.sigma_y, sigma_y), H=jnp.full_like(params.material.H, hardening)
-    )
+def stress_fields(config) -> tuple[str, ...]:
+    """The material constants the flow stress is proportional to: the model's ``stress_constants``, and for
+    linear hardening (which declares none) the yield stress and the hardening modulus."""
+    return config.material_model.stress_constants or ("sigma_y", "H")
+
+
+def with_values(params, theta, die: int, fields: tuple[str, ...]):
+    """``params`` with ``theta = (force, flow scale, friction)``: the force-driven die's schedule scaled so that
+    its largest value is ``force``, the material constants ``fields`` multiplied by the flow scale, friction on
+    every die."""
+    force, scale, mu = theta
+    material = params.material._replace(**{f: getattr(params.material, f) * scale for f in fields})
     dies = [d._replace(friction=mu) for d in params.dies]
     schedule = dies[die].force_values
     dies[die] = dies[die]._replace(force_values=schedule * (force / jnp.max(schedule)))
@@ -75,12 +84,13 @@ def timed(compiled, theta, repeats: int):
 def measure(setup, nbrs, theta, n_steps: int, repeats: int, max_bytes: float) -> list[dict]:
     save_every = n_steps // N_FRAMES
     die = setup.facts.driven_die
+    fields = stress_fields(setup.config)
     axis = jnp.asarray(outcomes.die_axis(setup, die))
 
     def travel(th, checkpoint=False):
         state, new_nbrs, _ = rollout(
             setup.config,
-            with_values(setup.params, th, die),
+            with_values(setup.params, th, die, fields),
             setup.state,
             nbrs,
             n_saves=N_FRAMES,
@@ -170,6 +180,7 @@ def main(argv=None):
     parser.add_argument("--scene", default="press-2d", choices=["press-2d", "impression-die-2d"])
     parser.add_argument("--tag", default="", help="tag of the result files' name (after the scene, quick)")
     parser.add_argument("--dx", type=float, default=None, help="particle spacing [m] (impression-die-2d: 0.04)")
+    parser.add_argument("--model", default="paper", choices=tuple(MODELS), help="impression-die-2d forging model")
     parser.add_argument(
         "--force", type=float, default=None, help="applied force (press-2d: 8e4 N/m; impression-die-2d: 4e5 N)"
     )
@@ -183,12 +194,12 @@ def main(argv=None):
         setup = jf.build_scene("press-2d", force=force, hardening=1e6, dx=args.dx or 0.01)
     else:
         force = 4e5 if args.force is None else args.force
-        setup = jf.build_scene("impression-die-2d", force=force, dx=args.dx or 0.04)
+        setup = jf.build_scene("impression-die-2d", force=force, dx=args.dx or 0.04, **MODELS[args.model])
     # Room for the compressed block: the neighbour list is allocated once, outside the differentiated run.
     nbrs = allocate_neighbors(setup.config, setup.state, capacity_multiplier=2.0)
     p = setup.params
     die = setup.facts.driven_die
-    theta = jnp.array([jnp.max(p.dies[die].force_values), p.material.sigma_y[0], p.material.H[0], p.dies[die].friction])
+    theta = jnp.array([jnp.max(p.dies[die].force_values), 1.0, p.dies[die].friction])
     machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, {jax.devices()[0].platform}"
     print(
         f"{args.scene}, {setup.state.x.shape[0]} particles, dt {float(p.dt):.3g} s, {N_FRAMES} frames; {machine}; "
@@ -201,6 +212,8 @@ def main(argv=None):
         "dx": float(p.dx),
         "dt": float(p.dt),
         "force": force,
+        "model": args.model if args.scene == "impression-die-2d" else "press-2d",
+        "material_model": setup.config.material_model.name,
         "n_particles": int(setup.state.x.shape[0]),
         "n_frames": N_FRAMES,
         "dtype": str(setup.state.x.dtype),
