@@ -7,67 +7,55 @@ Example::
     result = jf.simulate(setup.config, setup.params, setup.state, n_steps=setup.n_steps,
                          save_every=setup.save_every)
     print(result.trajectory.die_force[-1])
+
+The names below are loaded on first use, so that ``import jaxforge`` (and the command line) answer without
+importing jax; the first of them imports it.
 """
 
-from jaxforge.errors import SimulationError
-from jaxforge.geometry import Box, Cylinder, Difference, Polygon, Union
-from jaxforge.kernels import KERNELS, get_kernel
-from jaxforge.materials import Material, al6061, copper_taylor, get_material
-from jaxforge.model import (
-    Config,
-    DieSpec,
-    DieState,
-    Params,
-    SceneFacts,
-    Setup,
-    State,
-    init_state,
-    make_params,
-)
-from jaxforge.scenes import build as build_scene
-from jaxforge.scenes import get_scene, list_scenes
-from jaxforge.solver import (
-    RunResult,
-    Trajectory,
-    allocate_neighbors,
-    make_step,
-    rollout,
-    simulate,
-    stable_dt,
-    validate,
-)
+from __future__ import annotations
 
-__all__ = [
-    "SimulationError",
-    "Box",
-    "Cylinder",
-    "Difference",
-    "Polygon",
-    "Union",
-    "KERNELS",
-    "get_kernel",
-    "Material",
-    "al6061",
-    "copper_taylor",
-    "get_material",
-    "Config",
-    "DieSpec",
-    "DieState",
-    "Params",
-    "State",
-    "init_state",
-    "make_params",
-    "Setup",
-    "SceneFacts",
-    "get_scene",
-    "list_scenes",
-    "build_scene",
-    "RunResult",
-    "Trajectory",
-    "allocate_neighbors",
-    "make_step",
-    "rollout",
-    "simulate",
-    "stable_dt",
-    "validate",
-]
+import importlib
+
+# name -> (module, attribute in it)
+_LAZY = {
+    "SimulationError": ("jaxforge.errors", "SimulationError"),
+    **{n: ("jaxforge.geometry", n) for n in ("Box", "Cylinder", "Difference", "Polygon", "Union")},
+    **{n: ("jaxforge.kernels", n) for n in ("KERNELS", "get_kernel")},
+    **{n: ("jaxforge.materials", n) for n in ("Material", "al6061", "copper_taylor", "get_material")},
+    **{
+        n: ("jaxforge.model", n)
+        for n in ("Config", "DieSpec", "DieState", "Params", "State", "init_state", "make_params", "Setup", "SceneFacts")
+    },
+    "get_scene": ("jaxforge.scenes", "get_scene"),
+    "list_scenes": ("jaxforge.scenes", "list_scenes"),
+    "build_scene": ("jaxforge.scenes", "build"),
+    **{
+        n: ("jaxforge.solver", n)
+        for n in (
+            "RunResult",
+            "Trajectory",
+            "allocate_neighbors",
+            "make_step",
+            "rollout",
+            "simulate",
+            "stable_dt",
+            "validate",
+        )
+    },
+}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name: str):
+    try:
+        module, attr = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'jaxforge' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

@@ -4,17 +4,25 @@ from __future__ import annotations
 
 import numpy as np
 
+from jaxforge import estimate
+
 
 def block(lo, hi, dx: float) -> np.ndarray:
-    """Particle centres filling the box ``[lo, hi]`` (2D or 3D), half a spacing in from each face."""
+    """Particle centres filling the box ``[lo, hi]`` (2D or 3D), half a spacing in from each face.
+
+    Raises :class:`jaxforge.estimate.TooLarge` before allocating a lattice that a run could not hold in
+    this machine's memory."""
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     if lo.shape != hi.shape or lo.ndim != 1 or lo.size not in (2, 3):
         raise ValueError(f"block corners must be 2D or 3D points, got {lo}, {hi}")
     if dx <= 0 or not np.isfinite(dx):
         raise ValueError(f"particle spacing dx={dx} must be finite and > 0")
-    counts = np.rint((hi - lo) / dx).astype(int)
-    if np.any(counts < 1):
-        raise ValueError(f"block {lo}..{hi} is thinner than one spacing dx={dx}")
+    sizes = np.rint((hi - lo) / dx)
+    if np.any(sizes < 1):
+        thin = float(np.min(hi - lo))
+        raise ValueError(f"a part {thin:.4g} m thick is thinner than the particle spacing dx={dx:.4g} m")
+    estimate.check_particles(float(np.prod(sizes)), lo.size)
+    counts = sizes.astype(int)
     axes = [lo[i] + dx * (np.arange(counts[i]) + 0.5) for i in range(lo.size)]
     grid = np.meshgrid(*axes, indexing="ij")
     return np.stack([g.ravel() for g in grid], -1)

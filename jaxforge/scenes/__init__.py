@@ -3,14 +3,20 @@
 Register a scene with :func:`register`; look it up with :func:`get_scene` (unknown names list the known
 ones) and build it with :func:`build`, which rejects unknown keys and values of the wrong type or range
 before anything compiles.
+
+The built-in scenes import jax. Their names, help and parameters are also kept in a catalogue
+(:mod:`jaxforge.scenes.catalogue`) that :func:`describe`, :func:`describe_all` and :func:`resolve` read
+without importing them, so that the command line lists scenes and checks inputs at once.
 """
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
-from jaxforge.model import Setup
+if TYPE_CHECKING:
+    from jaxforge.model import Setup
 
 
 @dataclass(frozen=True)
@@ -23,8 +29,12 @@ class Parameter:
     lo: float | None = None
     hi: float | None = None
 
-    def check(self, scene: str, name: str, value):
+    def check(self, scene: str, name: str, value, typed: str | None = None):
+        """``value`` as the parameter's type, or a one-line ``ValueError`` that names ``typed`` (what was
+        typed, when ``value`` was read from text) and what is allowed."""
         kind = type(self.default)
+        given = f"{name}={_shown(typed)}" if typed is not None else f"{name}={value!r}"
+        unit = f" {self.unit}" if self.unit not in ("", "1") else ""
         if kind is bool:
             if not isinstance(value, bool):
                 raise ValueError(f"scene {scene!r}: {name} must be true or false, got {value!r}")
@@ -32,19 +42,49 @@ class Parameter:
         if kind in (int, float):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ValueError(f"scene {scene!r}: {name} must be a number [{self.unit}], got {value!r}")
+            if value != value or (value in (float("inf"), float("-inf")) and typed is None):
+                raise ValueError(f"scene {scene!r}: {given} is not a finite number")
+            # An infinity read from text is a number too large for a float: out of any range.
+            lo = float("-inf") if self.lo is None else self.lo
+            hi = float("inf") if self.hi is None else self.hi
+            if value in (float("inf"), float("-inf")) or not lo <= value <= hi:
+                if typed is not None and _number_text(typed) != value:
+                    given += f" ({value:g}{unit})"
+                else:
+                    given += unit
+                raise ValueError(f"scene {scene!r}: {given} is out of range; allowed: {self.allowed()}")
             if kind is int and int(value) != value:
-                raise ValueError(f"scene {scene!r}: {name} must be an integer, got {value!r}")
-            value = kind(value)
-            if value != value or value in (float("inf"), float("-inf")):
-                raise ValueError(f"scene {scene!r}: {name} must be finite, got {value!r}")
-            if (self.lo is not None and value < self.lo) or (self.hi is not None and value > self.hi):
-                raise ValueError(
-                    f"scene {scene!r}: {name}={value} [{self.unit}] is out of range; allowed: [{self.lo}, {self.hi}]"
-                )
-            return value
+                raise ValueError(f"scene {scene!r}: {name} must be a whole number, got {_shown(typed or repr(value))}")
+            return kind(value)
         if not isinstance(value, kind):
             raise ValueError(f"scene {scene!r}: {name} must be of type {kind.__name__}, got {value!r}")
         return value
+
+    def allowed(self) -> str:
+        """The closed range as text with the unit, e.g. ``0.0001 to 1.0 m``."""
+        unit = f" {self.unit}" if self.unit not in ("", "1") else ""
+        if self.hi is None:
+            return f"at least {self.lo}{unit}"
+        if self.lo is None:
+            return f"at most {self.hi}{unit}"
+        return f"{self.lo} to {self.hi}{unit}"
+
+
+def _unknown(kind: str, name: str, known) -> str:
+    close = difflib.get_close_matches(name, list(known), 1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return f"unknown {kind} {name!r}{hint}; known {kind}s: {sorted(known)}"
+
+
+def _shown(text: str) -> str:
+    return text if len(text) <= 40 else f"{text[:30]}... ({len(text)} characters)"
+
+
+def _number_text(text: str):
+    try:
+        return float(text)
+    except ValueError:
+        return None
 
 
 @dataclass(frozen=True)
@@ -75,16 +115,44 @@ def get_scene(name: str) -> Scene:
     try:
         return SCENES[name]
     except KeyError:
-        raise ValueError(f"unknown scene {name!r}; known scenes: {sorted(SCENES)}") from None
+        raise ValueError(_unknown("scene", name, SCENES)) from None
+
+
+def describe(name: str) -> Scene:
+    """Scene ``name`` as registered, or, for a built-in scene not imported yet, from the catalogue (its
+    ``build`` then imports the scene). Unknown names list the known ones."""
+    from jaxforge.scenes import catalogue
+
+    if name in SCENES:
+        return SCENES[name]
+    known = catalogue.load()
+    if known is None:
+        return get_scene(name)
+    if name not in known:
+        raise ValueError(_unknown("scene", name, set(known) | set(SCENES)))
+    return known[name]
+
+
+def describe_all() -> list[Scene]:
+    """Every scene (see :func:`describe`), by name."""
+    from jaxforge.scenes import catalogue
+
+    known = catalogue.load()
+    if known is None:
+        return list_scenes()
+    known = {**known, **SCENES}
+    return [known[k] for k in sorted(known)]
 
 
 def resolve(name: str, overrides: dict | None = None) -> dict:
     """Full, checked parameter values of scene ``name`` with ``overrides`` applied."""
-    scene = get_scene(name)
+    scene = describe(name)
     overrides = dict(overrides or {})
     unknown = sorted(set(overrides) - set(scene.parameters))
     if unknown:
-        raise ValueError(f"scene {name!r}: unknown parameter(s) {unknown}; known: {sorted(scene.parameters)}")
+        close = {k: difflib.get_close_matches(k, scene.parameters, 1) for k in unknown}
+        hint = "".join(f" (did you mean {c[0]!r} for {k!r}?)" for k, c in close.items() if c)
+        raise ValueError(f"scene {name!r}: unknown parameter(s) {unknown}{hint}; known: {sorted(scene.parameters)}")
     values = {k: p.default for k, p in scene.parameters.items()}
     for k, v in overrides.items():
         values[k] = scene.parameters[k].check(name, k, v)
@@ -109,3 +177,12 @@ def _load_builtin():
 
     for mod in _BUILTIN:
         importlib.import_module(f"jaxforge.scenes.{mod}")
+
+
+def __getattr__(name: str):
+    # The scene modules import ``Setup`` from here; it is loaded with them, not with the catalogue.
+    if name == "Setup":
+        from jaxforge.model import Setup
+
+        return Setup
+    raise AttributeError(f"module 'jaxforge.scenes' has no attribute {name!r}")
