@@ -24,7 +24,17 @@ _LAZY = {
     **{n: ("jaxforge.materials", n) for n in ("Material", "al6061", "copper_taylor", "get_material")},
     **{
         n: ("jaxforge.model", n)
-        for n in ("Config", "DieSpec", "DieState", "Params", "State", "init_state", "make_params", "Setup", "SceneFacts")
+        for n in (
+            "Config",
+            "DieSpec",
+            "DieState",
+            "Params",
+            "State",
+            "init_state",
+            "make_params",
+            "Setup",
+            "SceneFacts",
+        )
     },
     "get_scene": ("jaxforge.scenes", "get_scene"),
     "list_scenes": ("jaxforge.scenes", "list_scenes"),
