@@ -1,12 +1,11 @@
-"""The ``jaxforge`` command line: input errors before anything compiles, the files a run writes, and an
-interrupted run resumed to the same result as one never interrupted.
+"""The ``jaxforge`` command line: the files a run writes, an existing run kept, and an interrupted run
+resumed to the same result as one never interrupted (bad inputs: ``test_cli_inputs.py``).
 
 All runs share one compiled rollout: the tiny ``upsetting-2d`` (100 particles), 300 steps in chunks of two
 frames.
 """
 
 import json
-import re
 import xml.etree.ElementTree as ET
 
 import h5py
@@ -15,7 +14,7 @@ import pytest
 from matplotlib.image import imread
 from test_io import check_xdmf
 
-from jaxforge import cli, io
+from jaxforge import cli, io, solver
 from jaxforge.scenes import SCENES, Parameter, Scene
 
 RUN = ["upsetting-2d", "--set", "dx=0.02", "reduction=0.02", "--steps", "300", "--chunk-saves", "2", "--no-progress"]
@@ -47,37 +46,8 @@ def no_run(monkeypatch):
     def forbidden(*a, **k):
         raise AssertionError("a run started despite bad input")
 
-    monkeypatch.setattr(cli, "simulate", forbidden)
+    monkeypatch.setattr(solver, "simulate", forbidden)
     monkeypatch.setattr(io.ResultFile, "create", forbidden)
-
-
-@pytest.mark.parametrize(
-    "argv, message",
-    [
-        (["run", "no-such-scene"], r"unknown scene 'no-such-scene'; known scenes: \[.*'upsetting-2d'"),
-        (["run", "upsetting-2d", "--set", "widht=0.1"], r"unknown parameter\(s\) \['widht'\]; known: \[.*'width'"),
-        (["run", "upsetting-2d", "--set", "dx=abc"], r"dx must be a number \[m\], got 'abc'"),
-        (["run", "upsetting-2d", "--set", "dx=0.02s"], r"dx is in 'm', got unit 's'"),
-        (
-            ["run", "upsetting-2d", "--set", "reduction=0.95"],
-            r"reduction=0.95 \[1\] is out of range; allowed: \[0.0, 0.8\]",
-        ),
-        (["run", "upsetting-2d", "--set", "dx"], r"--set expects KEY=VALUE, got 'dx'"),
-        (["run", "upsetting-2d", "--set", "dx=0.02", "dx=0.03"], r"--set dx is given twice"),
-        (["run", "upsetting-2d", "--set", "kernel=gauss"], r"unknown kernel 'gauss'"),
-        (["run", "upsetting-2d", "--steps", "310"], r"--steps 310 must be a positive multiple of .*save_every=50"),
-        (["run", "upsetting-2d", "--chunk-saves", "0"], r"--chunk-saves must be positive, got 0"),
-        (["run", "impression-die-2d", "--set", "blank_width=5"], r"blank_width=5.0 m does not fit the die"),
-        (["run", "upsetting-2d", "--resume"], r"--resume: no run to continue"),
-        (["scenes", "no-such-scene"], r"unknown scene 'no-such-scene'"),
-    ],
-)
-def test_bad_input_is_one_line_exit_2_before_compiling(argv, message, no_run, tmp_path, capsys):
-    assert cli.main(argv + ["--out", str(tmp_path / "out")] if argv[0] == "run" else argv) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("jaxforge: error: ") and "Traceback" not in err
-    assert re.search(message, err), err
-    assert not (tmp_path / "out").exists()
 
 
 def test_existing_run_is_kept_and_resume_cannot_change_it(full_run, no_run, capsys):
@@ -212,3 +182,23 @@ def test_interrupted_run_resumes_to_the_uninterrupted_result(full_run, tmp_path,
     sa, sb = (json.loads((d / "summary.json").read_text()) for d in (full_run, out))
     sa.pop("wall_time_s"), sb.pop("wall_time_s")
     assert sa == sb
+
+
+def test_run_interrupted_mid_chunk_keeps_its_finished_frames(full_run, tmp_path, monkeypatch, capsys):
+    """Ctrl-C one frame into the second chunk: that frame is written too (a shorter chunk), and ``--resume``
+    from it still gives the uninterrupted run bit for bit."""
+    out = tmp_path / "mid"
+
+    def interrupt_at_150(self, steps):
+        if steps == 150:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli._Progress, "__call__", interrupt_at_150)
+    assert cli.main(["run", *RUN, "--out", str(out)]) == cli.EXIT_INTERRUPTED
+    assert "4 frames (150 of 300 steps) kept" in capsys.readouterr().err
+    monkeypatch.undo()
+    assert cli.main(["run", "upsetting-2d", "--out", str(out), "--resume", "--no-progress"]) == 0
+    with h5py.File(full_run / io.RESULT_NAME, "r") as a, h5py.File(out / io.RESULT_NAME, "r") as b:
+        for group in ("frames", "dies"):
+            for name in a[group]:
+                assert np.array_equal(a[group][name][()], b[group][name][()]), f"{group}/{name}"
