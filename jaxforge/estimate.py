@@ -1,8 +1,9 @@
 """What a run will cost, estimated before it starts: particles, steps, memory and wall time.
 
 The rates and sizes are constants measured by ``experiments/perf/run_estimate.py`` on the 2-core AMD EPYC
-development VM, CPU only (``experiments/results/run_estimate/default.json``); on other machines the times are a
-guide, and the progress bar shows the measured rate once the run has compiled. Pure Python: no jax.
+development VM, CPU only (the cases in ``experiments/results/run_estimate/default.json``, fitted in
+``refit.json``); on other machines the times are a guide, and the progress bar shows the measured rate once the
+run has compiled. Pure Python: no jax.
 """
 
 from __future__ import annotations
@@ -13,12 +14,12 @@ from typing import NamedTuple
 
 # Wall time of one step: STEP_S + n_particles * PARTICLE_STEP_S, by dimension (the upsetting scenes, with die
 # ghosts and density diffusion, after compilation).
-STEP_S = {2: 2.3e-4, 3: 4.6e-4}
-PARTICLE_STEP_S = {2: 1.1e-6, 3: 4.6e-6}
+STEP_S = {2: 1.8e-4, 3: 9.3e-3}
+PARTICLE_STEP_S = {2: 4.3e-6, 3: 3.05e-5}
 # Peak resident memory of a run: BASE_BYTES (Python, jax, the compiled programs) + n_particles *
 # PARTICLE_BYTES (state, neighbour list, the step's temporaries), plus the saved frames read back at the end.
-BASE_BYTES = 6.0e8
-PARTICLE_BYTES = {2: 2.0e3, 3: 6.0e3}
+BASE_BYTES = 8.4e8
+PARTICLE_BYTES = {2: 2.6e3, 3: 1.17e4}
 # Runs that plan more steps, or more time, are announced with a warning before they start.
 MANY_STEPS = 200_000
 LONG_S = 3600.0

@@ -8,7 +8,8 @@ check cases (other scenes) are compared with what the constants in :mod:`jaxforg
 
     python experiments/perf/run_estimate.py
 
-writes ``experiments/results/run_estimate/default.json``.
+writes ``experiments/results/run_estimate/default.json``; ``--refit FILE`` fits an earlier result's cases
+again (and compares them with the constants now in :mod:`jaxforge.estimate`) without running them.
 """
 
 from __future__ import annotations
@@ -73,12 +74,13 @@ def measure(scene: str, values: dict, seconds: float) -> dict:
 
 
 def fit(cases: list[dict], key: str) -> tuple[float, float]:
-    """Least-squares ``(intercept, slope)`` of ``key`` against the particle count."""
+    """``(intercept, slope)`` of ``key`` against the particle count, least squares of the relative errors (the
+    cases span 2.5 decades)."""
     import numpy as np
 
     n = np.array([c["n_particles"] for c in cases], float)
     y = np.array([c[key] for c in cases], float)
-    slope, intercept = np.polyfit(n, y, 1)
+    slope, intercept = np.polyfit(n, y, 1, w=1.0 / y)
     return float(intercept), float(slope)
 
 
@@ -86,6 +88,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=8.0, help="timed wall time per case (after compiling)")
     ap.add_argument("--tag", default="")
+    ap.add_argument("--refit", type=Path, help="fit the cases of this earlier result again instead of running them")
     ap.add_argument("--case", help=argparse.SUPPRESS)  # one case, as JSON, in a child process
     a = ap.parse_args()
     if a.case:
@@ -94,17 +97,17 @@ def main() -> None:
         return
     from jaxforge import estimate
 
+    earlier = json.loads(a.refit.read_text()) if a.refit else None
     results = {}
     for group, cases in (("fit", FIT), ("check", CHECK)):
         results[group] = []
-        for scene, values in cases:
-            p = subprocess.run(
-                [sys.executable, __file__, "--case", json.dumps([scene, values]), "--seconds", str(a.seconds)],
-                capture_output=True,
-                text=True,
-                check=True,
-            )
-            row = json.loads(p.stdout.strip().splitlines()[-1])
+        for i, (scene, values) in enumerate(cases):
+            if earlier:
+                row = earlier[group][i]
+            else:
+                cmd = [sys.executable, __file__, "--case", json.dumps([scene, values]), "--seconds", str(a.seconds)]
+                p = subprocess.run(cmd, capture_output=True, text=True, check=True)
+                row = json.loads(p.stdout.strip().splitlines()[-1])
             row["predicted_step_s"] = estimate.step_seconds(row["n_particles"], row["dim"])
             row["predicted_rss_bytes"] = estimate.run_bytes(row["n_particles"], row["dim"])
             results[group].append(row)
