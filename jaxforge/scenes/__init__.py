@@ -48,10 +48,10 @@ class Parameter:
             lo = float("-inf") if self.lo is None else self.lo
             hi = float("inf") if self.hi is None else self.hi
             if value in (float("inf"), float("-inf")) or not lo <= value <= hi:
-                if typed is not None and _number_text(typed) != value:
-                    given += f" ({value:g}{unit})"
-                else:
+                if typed is None or _number_text(typed, "") == value:
                     given += unit
+                elif _number_text(typed, self.unit) != value:
+                    given += f" ({value:g}{unit})"
                 raise ValueError(f"scene {scene!r}: {given} is out of range; allowed: {self.allowed()}")
             if kind is int and int(value) != value:
                 raise ValueError(f"scene {scene!r}: {name} must be a whole number, got {_shown(typed or repr(value))}")
@@ -80,7 +80,10 @@ def _shown(text: str) -> str:
     return text if len(text) <= 40 else f"{text[:30]}... ({len(text)} characters)"
 
 
-def _number_text(text: str):
+def _number_text(text: str, unit: str):
+    """The number in ``text`` if it is one, alone or followed by ``unit``, else ``None``."""
+    if unit and text.endswith(unit):
+        text = text[: -len(unit)]
     try:
         return float(text)
     except ValueError:
