@@ -13,23 +13,26 @@ Layout of ``result.h5`` (``F`` saved frames, the initial state being frame 0; ``
 
 | path | shape | contents |
 | --- | --- | --- |
-| `/` attributes | | `format` = "jaxforge-result", `format_version`, `scene`, `dim`, `n_particles`, `n_steps` (planned), `save_every`, `chunk_saves`, `n_frames` and `steps_done` (complete so far), `complete` (bool), `wall_time_s` (summed over sessions), `n_reallocations` |
+| `/` attributes | | `format` = "jaxforge-result", `format_version`, `scene`, `dim`, `n_particles`, `n_steps` (planned), `save_every`, `chunk_saves`, `n_frames` and `steps_done` (complete so far), `complete` (bool), `wall_time_s` (summed over sessions), `n_reallocations`; the units: `units` = "SI", `unit_convention` (the text of :data:`UNIT_CONVENTION`), `thickness` (2D: the slab's thickness [m] that forces, masses and energies refer to), `mass_scale` (1: no mass scaling) and `mass_scaled` (the datasets holding mass-scaled values, if any) |
 | `/config` | scalar string | repr of the static `Config` (dies' shapes, kernel, switches) |
-| `/scene` attributes | | every scene parameter `NAME` = value, and `NAME.unit` = its unit |
-| `/params/...` | as in `Params` | the traced parameters the scene built (material constants, `h`, `dx`, `dt`, gravity, viscosity and artificial-stress coefficients, contact; `dies/DIE/...` per die), each with a `unit` attribute |
-| `/particles/mass`, `material_id`, `x0` | `(N,)`, `(N,)`, `(N, d)` | per-particle constants: mass [kg; in 2D kg per metre of depth], material index, initial position [m] |
-| `/particles/fields/NAME` | `(N, ...)` | the state's extra Lagrangian fields (e.g. `strata`) |
+| `/scene` attributes | | every scene parameter `NAME` = value as given, and for numbers `NAME.unit` = its unit |
+| `/params/...` | as in `Params` | the traced parameters the scene built (material constants, `h`, `dx`, `dt`, gravity, viscosity and artificial-stress coefficients, contact; `dies/DIE/...` per die: a force-driven die's `mass` [kg] and `force_values` [N] for the slab in 2D) |
+| `/particles/mass`, `material_id`, `x0` | `(N,)`, `(N,)`, `(N, d)` | per-particle constants: mass [kg; 2D: of the slab], material index, initial position [m] |
+| `/particles/fields/NAME` | `(N, ...)` | the state's extra Lagrangian fields (e.g. `strata` [1]) at the start |
 | `/frames/t` | `(F,)` | time of each saved frame [s] |
 | `/frames/FIELD` | `(F, N, ...)` | each saved particle field (`Config.save_fields`: `x` [m], `eps_p` [1], `von_mises` [Pa], `pressure` [Pa], ...), `unit` attribute |
 | `/frames/die_offset` | `(F, D, d)` | the dies' offsets from their initial place at each frame [m] |
 | `/dies/t` | `(S,)` | time after each step [s]; attributes `names`, `motions` |
-| `/dies/offset`, `/dies/velocity`, `/dies/force` | `(S, D, d)` | each die's offset [m], velocity [m/s] and the workpiece's reaction on it [N; in 2D N per metre of depth] after every step |
+| `/dies/offset`, `/dies/velocity`, `/dies/force` | `(S, D, d)` | each die's offset [m], velocity [m/s] and the workpiece's reaction on it [N; 2D: on the slab] after every step |
 | `/restart` attributes | | `current`: the slot holding the latest complete state |
 | `/restart/slotK` attributes | | `frames`, `steps`: the frame count and step at which the slot's state stands (-1: being written) |
-| `/restart/slotK/state/...` | as in `State` | every leaf of the state pytree (`x`, `v`, `rho`, `S`, `eps_p`, `mass`, `material_id`, `x0`, `fields/NAME`, `dies/offset`, ..., `t`, `step`, `diag/...`) |
+| `/restart/slotK/state/...` | as in `State` | the engine's own values (2D: per metre of depth; no unit attributes) of every leaf of the state pytree (`x`, `v`, `rho`, `S`, `eps_p`, `mass`, `material_id`, `x0`, `fields/NAME`, `dies/offset`, ..., `t`, `step`, `diag/...`) |
 | `/restart/slotK/neighbors/idx`, `reference_position` | `(N, capacity)`, `(N, d)` | the neighbour list; attributes `max_occupancy`, `cell_list_capacity`, `error_code` (absent for the initial state, whose list is allocated afresh) |
 | `/outcomes` attributes | | after the run: each scalar outcome of :func:`jaxforge.outcomes.summarize` (`None` stored as an empty attribute) |
 | `/outcomes/json` | scalar string | the whole summary (curves, strata, laps' locations, ...) as JSON, as in `summary.json` |
+
+Every dataset outside ``/restart`` (and the strings ``/config``, ``/outcomes/json``) has a ``unit`` attribute,
+``"1"`` for dimensionless values; the datasets that mass scaling changed also have ``scaled_by``.
 
 The XDMF file (``result.xmf``) holds one Polyvertex grid per complete frame in a temporal collection; its
 geometry and attributes are hyperslabs of the ``/frames`` datasets, plus the ``/particles`` constants
@@ -55,7 +58,7 @@ from jaxforge.model import Setup
 from jaxforge.solver import RunResult, Trajectory, allocate_neighbors, frame_fields
 
 FORMAT = "jaxforge-result"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 RESULT_NAME = "result.h5"
 XDMF_NAME = "result.xmf"
 
@@ -84,9 +87,21 @@ PARAM_UNITS = {
     "beta": "1",
     "art_eps": "1",
     "art_n": "1",
-    "contact_stiffness": "1 (multiple of m c_L^2 / dx^2)",
+    "contact_stiffness": "1",
     "contact_damping": "1",
+    "delta": "1",
 }
+FIELD_UNITS_EXTRA = {"strata": "1", "clamped": "1", "temperature": "K"}
+# Units of the extensive values: in 2D the engine holds them per metre of depth, the file for the slab's thickness.
+PER_DEPTH_UNITS = ("N", "kg", "J")
+MASS_SCALED = ("particles/mass", "frames/rho", "params/material/rho0")
+UNIT_CONVENTION = (
+    "SI units as each dataset's unit attribute says. 2D runs are plane-strain slabs of the root attribute "
+    "`thickness` [m] (1 m where the scene gives none: values per metre of depth); their forces [N], masses [kg] "
+    "and energies [J] are those of the slab. Mass scaling: the datasets listed in `mass_scaled` hold the "
+    "simulated values, the real ones times their `scaled_by` attribute (`mass_scale` for densities and masses). "
+    "/restart holds the engine's own state (2D: per metre of depth), for --resume only."
+)
 
 
 def _key_name(key) -> str:
@@ -135,6 +150,53 @@ def read_tree(group: h5py.Group, template):
             )
         leaves.append(jnp.asarray(data))
     return jax.tree_util.tree_unflatten(treedef, leaves)
+
+
+def _field_unit(name: str) -> str:
+    if name.startswith("energy_"):
+        return "J"
+    return FIELD_UNITS.get(name) or FIELD_UNITS_EXTRA.get(name, "1")
+
+
+class _Reporting(NamedTuple):
+    """How the file reports the engine's values: 2D ``thickness`` [m] of the slab (1 in 3D) and ``mass_scale``."""
+
+    thickness: float
+    mass_scale: float
+
+    @classmethod
+    def of(cls, setup: Setup) -> "_Reporting":
+        thickness = float(setup.facts.thickness or 1.0) if setup.config.dim == 2 else 1.0
+        return cls(thickness, float(setup.facts.mass_scale))
+
+    def value(self, data, unit: str):
+        """``data`` in the file's convention: extensive units times the thickness."""
+        data = np.asarray(data)
+        if unit in PER_DEPTH_UNITS and self.thickness != 1.0 and data.dtype.kind == "f":
+            return (data * data.dtype.type(self.thickness)).astype(data.dtype)
+        return data
+
+    def scale(self, path: str) -> float:
+        """The factor mass scaling put into the dataset at ``path`` (1 where none)."""
+        if path in MASS_SCALED:
+            return self.mass_scale
+        if path == "params/material/c":
+            return 1.0 / self.mass_scale  # the scene keeps the heat capacity per volume
+        return 1.0
+
+
+def _dataset(group: h5py.Group, name: str, data, unit: str, rep: _Reporting, **create) -> h5py.Dataset:
+    """A new dataset of ``data`` (in the engine's convention) stored in the file's, with its ``unit``."""
+    ds = group.create_dataset(name, data=rep.value(data, unit), **create)
+    _label(ds, unit, rep)
+    return ds
+
+
+def _label(ds: h5py.Dataset, unit: str, rep: _Reporting) -> None:
+    ds.attrs["unit"] = unit
+    factor = rep.scale(ds.name.lstrip("/"))
+    if factor != 1.0:
+        ds.attrs["scaled_by"] = factor
 
 
 def _plain(value):
@@ -207,6 +269,7 @@ class ResultFile:
         initial state, which is written as frame 0 and as the first restart point."""
         config, params, state = setup.config, setup.params, setup.state
         n, dim = state.x.shape
+        rep = _Reporting.of(setup)
         h5 = h5py.File(path, "w")
         try:
             h5.attrs.update(
@@ -223,12 +286,18 @@ class ResultFile:
                 complete=False,
                 wall_time_s=0.0,
                 n_reallocations=0,
+                units="SI",
+                unit_convention=UNIT_CONVENTION,
+                mass_scale=rep.mass_scale,
             )
+            if dim == 2:
+                h5.attrs["thickness"] = rep.thickness
             h5.create_dataset("config", data=repr(config))
             sc = h5.create_group("scene")
             for k, v in values.items():
                 sc.attrs[k] = v
-                sc.attrs[f"{k}.unit"] = units.get(k, "")
+                if k in units and not isinstance(v, str):
+                    sc.attrs[f"{k}.unit"] = units[k] or "1"
             pg = h5.create_group("params")
             die_names = [d.name for d in config.dies]
             for name, leaf in tree_paths(params):
@@ -238,18 +307,21 @@ class ResultFile:
                 if name.startswith("dies/"):
                     _, k, field = name.split("/")
                     name, unit = f"dies/{die_names[int(k)]}/{field}", config.dies[int(k)].motion.units[field]
-                pg.create_dataset(name, data=leaf).attrs["unit"] = unit or ""
+                if unit is None:
+                    raise ValueError(f"parameter {name} has no unit")
+                _dataset(pg, name, leaf, unit, rep)
             part = h5.create_group("particles")
-            mass_unit = "kg/m" if dim == 2 else "kg"
-            for name, leaf, unit in (("mass", state.mass, mass_unit), ("material_id", state.material_id, "1")):
-                part.create_dataset(name, data=np.asarray(leaf)).attrs["unit"] = unit
-            part.create_dataset("x0", data=np.asarray(state.x0)).attrs["unit"] = "m"
-            write_tree(part.require_group("fields"), state.fields)
+            _dataset(part, "mass", state.mass, "kg", rep)
+            _dataset(part, "material_id", state.material_id, "1", rep)
+            _dataset(part, "x0", state.x0, "m", rep)
+            pf = part.require_group("fields")
+            for name, leaf in tree_paths(state.fields):
+                _dataset(pf, name, leaf, _field_unit(name.split("/")[0]), rep)
             frames0 = jax.tree_util.tree_map(lambda a: np.asarray(a)[None], frame_fields(config, params, state))
             fr = h5.create_group("frames")
             for name, data in frames0.items():
                 ds = _extendable(fr, name, data.shape[1:], data.dtype, 1 if data.ndim > 1 else 256)
-                ds.attrs["unit"] = "s" if name == "t" else FIELD_UNITS.get(name, "")
+                _label(ds, "s" if name == "t" else _field_unit(name), rep)
             offset0 = np.asarray(state.dies.offset)
             _extendable(fr, "die_offset", offset0.shape, offset0.dtype, 1).attrs["unit"] = "m"
             dg = h5.create_group("dies")
@@ -259,6 +331,9 @@ class ResultFile:
             _extendable(dg, "t", (), np.asarray(state.t).dtype, rows).attrs["unit"] = "s"
             for name, unit in (("offset", "m"), ("velocity", "m/s"), ("force", "N")):
                 _extendable(dg, name, offset0.shape, offset0.dtype, rows).attrs["unit"] = unit
+            scaled = [ds.name.lstrip("/") for ds in _datasets(h5) if "scaled_by" in ds.attrs]
+            if scaled:
+                h5.attrs["mass_scaled"] = scaled
             rg = h5.create_group("restart")
             for k in (0, 1):
                 slot = rg.create_group(f"slot{k}")
@@ -338,7 +413,7 @@ class ResultFile:
         _append(dg["t"], trajectory.die_t)
         _append(dg["offset"], trajectory.die_offset)
         _append(dg["velocity"], trajectory.die_velocity)
-        _append(dg["force"], trajectory.die_force)
+        _append(dg["force"], _file_reporting(h5).value(trajectory.die_force, "N"))
         write_tree(slot["state"], state)
         ng = slot.require_group("neighbors")
         idx = np.asarray(nbrs.idx)
@@ -407,6 +482,16 @@ class ResultFile:
         self.h5.flush()
 
 
+def _file_reporting(h5: h5py.File) -> _Reporting:
+    return _Reporting(float(h5.attrs.get("thickness", 1.0)), float(h5.attrs.get("mass_scale", 1.0)))
+
+
+def _datasets(group: h5py.Group) -> list[h5py.Dataset]:
+    found = []
+    group.visititems(lambda _, obj: found.append(obj) if isinstance(obj, h5py.Dataset) else None)
+    return found
+
+
 def read_info(path) -> RunInfo:
     """The :class:`RunInfo` of the result file at ``path``."""
     with h5py.File(path, "r") as h5:
@@ -426,6 +511,8 @@ def read_result(h5, setup: Setup) -> RunResult:
     state = ResultFile(h5).restart_state(setup)
     frames = {name: ds[1:] for name, ds in h5["frames"].items() if name != "die_offset"}
     dies = {name: h5["dies"][name][()] for name in ("t", "offset", "velocity", "force")}
+    force = dies["force"]
+    dies["force"] = (force / force.dtype.type(_file_reporting(h5).thickness)).astype(force.dtype)
     traj = Trajectory(frames, dies["t"], dies["offset"], dies["velocity"], dies["force"])
     return RunResult(state, traj, int(h5.attrs["n_reallocations"]), float(h5.attrs["wall_time_s"]))
 

@@ -5,7 +5,7 @@ Each outcome has a plain definition (what is reported) and, where it is used as 
 tends to the plain one as the width shrinks. :func:`summarize` collects them into a JSON-ready dict.
 
 Scene facts come from ``setup.facts`` (:class:`jaxforge.model.SceneFacts`; an outcome whose facts are missing
-is ``None``):
+is ``None``, and left out of the summary):
 
 * ``driven_die``: index of the driven die (default: the first die that is not fixed).
 * ``closure_travel`` [m]: the driven die's travel along its axis at which it is closed (default: its
@@ -28,7 +28,8 @@ Definitions:
 * flash: metal whose centre is outside the closed cavity and laterally beyond the cavity's half-width,
   i.e. between the flash lands. Smooth: product of sigmoids of the two signed distances.
 * force: the workpiece's reaction on the driven die against its axis; the press work is its integral over
-  the stroke, the work done on the workpiece.
+  the stroke, the work done on the workpiece. The working force is its peak before the closure (the forging
+  load); a force-driven ram that closes strikes its stops, and the peak from then on is the impact force.
 * laps: particles that started on the free surface (kernel sum ``sum_b V_b W_ab < SURFACE_SHEPARD``) and end
   inside the forging: kernel sum above ``INTERIOR_SHEPARD`` and farther than ``1.5 dx`` from every die.
 * strata: each particle's initial layer (``state.fields["strata"]`` or ``n_strata`` horizontal layers of the
@@ -36,8 +37,9 @@ Definitions:
 * asymmetry: (left fill - right fill) / (left + right) about ``cavity_center_x``, and the blank's lateral
   drift (mass-weighted mean x, final minus initial).
 * energies: plastic work (final plastic strain, the material model's work in monotone loading), the largest
-  kinetic energy of the blank over the saved frames and the final state, and their ratio ``kinetic_to_plastic_work``, which must stay
-  small for a sped-up (mass- or modulus-scaled) run to count as quasi-static.
+  kinetic energy of the blank over the saved frames and the final state, and their ratio
+  ``max_kinetic_to_plastic_work``, which must stay small for a sped-up (mass- or modulus-scaled) run to count
+  as quasi-static.
 """
 
 from __future__ import annotations
@@ -376,17 +378,13 @@ def asymmetry(setup, x, mass, *, smooth: bool = False, x0=None) -> dict:
     return {"fill": fill, "drift_m": drift}
 
 
-def _num(v):
-    return None if v is None else float(v)
-
-
 OUTCOMES: dict = {}
 
 
 def register_outcome(name: str):
     """Decorator registering ``fn(setup, result) -> dict`` as outcome group ``name``: :func:`summarize` merges
     the dicts of every registered group, in registration order, into the run's summary (JSON-ready values;
-    a key that does not apply to a scene is ``None``)."""
+    a key that does not apply to a scene is left out)."""
 
     def deco(fn):
         if name in OUTCOMES:
@@ -411,52 +409,95 @@ def _every(result) -> int:
 
 @register_outcome("closure")
 def _closure_outcomes(setup, result) -> dict:
-    return closure(setup, result.trajectory)
+    return closure(setup, result.trajectory) if closure_travel(setup) is not None else {}
 
 
 @register_outcome("fill")
 def _fill_outcomes(setup, result) -> dict:
+    if setup.facts.cavity is None:
+        return {}
     x = np.asarray(result.state.x)
-    fill = fill_fraction(setup, x)
     return {
-        "fill_fraction": _num(fill),
-        "fill_fraction_smooth": _num(fill_fraction(setup, x, smooth=True)) if fill is not None else None,
+        "fill_fraction": float(fill_fraction(setup, x)),
+        "fill_fraction_smooth": float(fill_fraction(setup, x, smooth=True)),
         "underfill_regions": underfill_regions(setup, x),
     }
 
 
 @register_outcome("flash")
 def _flash_outcomes(setup, result) -> dict:
+    if setup.facts.cavity is None:
+        return {}
     x, mass = np.asarray(result.state.x), np.asarray(result.state.mass)
-    flash = flash_mass_fraction(setup, x, mass)
+    flash = float(flash_mass_fraction(setup, x, mass))
     return {
-        "flash_mass_fraction": _num(flash),
-        "flash_mass_fraction_smooth": (
-            _num(flash_mass_fraction(setup, x, mass, smooth=True)) if flash is not None else None
-        ),
-        "flash_mass_kg": _num(flash * float(jnp.sum(real_mass(setup, mass)))) if flash is not None else None,
+        "flash_mass_fraction": flash,
+        "flash_mass_fraction_smooth": float(flash_mass_fraction(setup, x, mass, smooth=True)),
+        "flash_mass_kg": flash * float(jnp.sum(real_mass(setup, mass))),
     }
+
+
+def is_force_driven(setup, k: int) -> bool:
+    """Whether die ``k`` is driven by a force through Newton's law (it has a mass), so that it can strike."""
+    return "mass" in setup.config.dies[k].motion.Params._fields
+
+
+def applied_force(setup) -> float | None:
+    """The largest force a force-driven driven die's schedule applies [N] (2D: for the slab), else ``None``."""
+    k = driven_die(setup)
+    if k is None or not is_force_driven(setup, k):
+        return None
+    return float(np.max(np.asarray(setup.params.dies[k].force_values))) * _thickness(setup)
+
+
+def force_peaks(setup, trajectory) -> dict:
+    """The driven die's peak forces [N] (2D: for the slab's thickness): ``working`` before the closure step
+    (over the whole run if it never closed), the forging load a press is sized by; and, for a force-driven die
+    that closed, ``impact``, the peak from the closure step on (the ram striking its stops), with its step
+    index ``impact_step``. Empty without a driven die."""
+    fs = force_stroke(setup, trajectory)
+    if fs is None or not fs[1].size:
+        return {}
+    force = fs[1]
+    shut = None
+    if closure_travel(setup) is not None:
+        gap = closure_travel(setup) - die_travel(setup, trajectory.die_offset)
+        closed_at = np.nonzero(gap <= CLOSURE_TOL * _dx(setup))[0]
+        shut = int(closed_at[0]) if closed_at.size else None
+    out = {"working": float(force[: shut or None].max()) if shut != 0 else float(force[0])}
+    if shut is not None and is_force_driven(setup, driven_die(setup)):
+        k = shut + int(np.argmax(force[shut:]))
+        out.update(impact=float(force[k]), impact_step=k)
+    return out
 
 
 @register_outcome("force")
 def _force_outcomes(setup, result) -> dict:
     fs = force_stroke(setup, result.trajectory)
     if fs is None:
-        return {"peak_force_N": None, "press_work_J": None, "force_stroke": None}
+        return {}
     stroke, force = fs
     every = _every(result)
-    return {
-        "peak_force_N": float(force.max()),
-        "press_work_J": float(stroke_work(stroke, force)),
-        "force_stroke": {"stroke_m": stroke[::every].tolist(), "force_N": force[::every].tolist()},
-    }
+    peaks = force_peaks(setup, result.trajectory)
+    out = {"peak_working_force_N": peaks["working"]}
+    applied = applied_force(setup)
+    if applied is not None:
+        out["applied_force_N"] = applied
+    if "impact" in peaks:
+        out["impact_force_N"] = peaks["impact"]
+        out["impact_time_s"] = float(np.asarray(result.trajectory.die_t)[peaks["impact_step"]])
+    out["press_work_J"] = float(stroke_work(stroke, force))
+    out["force_stroke"] = {"stroke_m": stroke[::every].tolist(), "force_N": force[::every].tolist()}
+    return out
 
 
 @register_outcome("die_position")
 def _die_position_outcomes(setup, result) -> dict:
     pos = die_position(setup, result.trajectory)
+    if pos is None:
+        return {}
     every = _every(result)
-    return {"die_position": None if pos is None else {"t_s": pos[0][::every].tolist(), "y_m": pos[1][::every].tolist()}}
+    return {"die_position": {"t_s": pos[0][::every].tolist(), "y_m": pos[1][::every].tolist()}}
 
 
 @register_outcome("plastic_strain")
@@ -478,15 +519,23 @@ def _lap_outcomes(setup, result) -> dict:
     }
 
 
+def has_strata(setup) -> bool:
+    """Whether the scene labels strata (a ``strata`` field or ``facts.n_strata``)."""
+    return "strata" in setup.state.fields or setup.facts.n_strata is not None
+
+
 @register_outcome("strata")
 def _strata_outcomes(setup, result) -> dict:
-    return {"strata": strata_profile(setup, np.asarray(result.state.x))}
+    return {"strata": strata_profile(setup, np.asarray(result.state.x))} if has_strata(setup) else {}
 
 
 @register_outcome("asymmetry")
 def _asymmetry_outcomes(setup, result) -> dict:
     asym = asymmetry(setup, np.asarray(result.state.x), np.asarray(result.state.mass))
-    return {"asymmetry": {"fill": _num(asym["fill"]), "drift_m": float(asym["drift_m"])}}
+    out = {"drift_m": float(asym["drift_m"])}
+    if asym["fill"] is not None:
+        out["fill"] = float(asym["fill"])
+    return {"asymmetry": out}
 
 
 @register_outcome("energy")
@@ -499,24 +548,25 @@ def _energy_outcomes(setup, result) -> dict:
     if "v" in traj.frames:
         v = np.asarray(traj.frames["v"])
         ke_max = max(ke, float(np.max(0.5 * np.sum(mass[None, :] * np.sum(v**2, -1), -1))) * _thickness(setup))
-    return {
-        "plastic_work_J": wp,
-        "kinetic_energy_J": ke,
-        "max_kinetic_energy_J": ke_max,
-        "kinetic_to_plastic_work": ke_max / wp if wp > 0 else None,
-    }
+    out = {"plastic_work_J": wp, "kinetic_energy_J": ke, "max_kinetic_energy_J": ke_max}
+    if wp > 0:
+        out["max_kinetic_to_plastic_work"] = ke_max / wp
+    return out
 
 
 def summarize(setup, result) -> dict:
     """All registered outcomes (:data:`OUTCOMES`) of a run (``result``: :class:`jaxforge.solver.RunResult`) as
-    a JSON-ready dict.
+    a JSON-ready dict. A key that does not apply to the scene is absent.
 
-    Keys always present: ``closed`` (bool), ``closure_time_s`` (``None`` when not closed),
-    ``fill_fraction`` and ``flash_mass_fraction`` (``None`` for scenes without a cavity, e.g. upsetting),
-    ``peak_force_N`` (``None`` without a moving die), ``max_plastic_strain``, ``lap_particle_count``,
-    ``n_particles``, ``n_steps``, ``wall_time_s``; then the detailed outcomes (``die_position``,
-    ``force_stroke`` curves subsampled to at most 500 points, underfill regions, laps' locations, strata,
-    asymmetry, energies). In 2D without ``facts.thickness`` forces are per metre of depth.
+    Always present: ``n_particles``, ``n_steps``, ``wall_time_s``, ``max_plastic_strain``,
+    ``lap_particle_count``, the energies; with a closure position (``closure_travel``): ``closed``,
+    ``closure_time_s`` (``None`` when not closed) and ``final_gap_m``; with a driven die:
+    ``peak_working_force_N`` and ``press_work_J`` (and ``impact_force_N``, ``impact_time_s`` for a
+    force-driven die that closed: :func:`force_peaks`); with a cavity: ``fill_fraction``,
+    ``underfill_regions`` and ``flash_mass_fraction``, ``flash_mass_kg`` (a scene's own outcome groups may
+    add these, e.g. the 3D components'); then the detailed outcomes (``die_position``, ``force_stroke`` curves
+    subsampled to at most 500 points, laps' locations, strata, asymmetry). Forces, masses and energies of a 2D
+    scene are for its slab's ``facts.thickness`` (1 m, i.e. per metre of depth, without one).
     """
     out = {}
     for fn in OUTCOMES.values():

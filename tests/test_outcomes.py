@@ -168,7 +168,8 @@ def test_plastic_work_of_uniform_strain(setup):
 
 
 def test_summarize_has_the_contract_keys_for_a_scene_without_cavity():
-    """Upsetting has no cavity: fill and flash are None; closure follows the die's stroke."""
+    """Upsetting has no cavity, no strata and a velocity-driven die: fill, flash, strata and the impact are
+    absent (not null); closure follows the die's stroke."""
     import jaxforge as jf
 
     s = jf.build_scene("upsetting-2d", dx=0.02, reduction=0.1)
@@ -179,9 +180,7 @@ def test_summarize_has_the_contract_keys_for_a_scene_without_cavity():
     for key in (
         "closed",
         "closure_time_s",
-        "fill_fraction",
-        "flash_mass_fraction",
-        "peak_force_N",
+        "peak_working_force_N",
         "max_plastic_strain",
         "lap_particle_count",
         "n_particles",
@@ -189,7 +188,34 @@ def test_summarize_has_the_contract_keys_for_a_scene_without_cavity():
         "wall_time_s",
     ):
         assert key in out
-    assert out["fill_fraction"] is None and out["flash_mass_fraction"] is None
+    for key in ("fill_fraction", "underfill_regions", "flash_mass_fraction", "impact_force_N", "strata"):
+        assert key not in out
+    assert None not in [v for k, v in out.items() if k != "closure_time_s"]
     assert out["closed"] is True and out["closure_time_s"] == pytest.approx(t[-1], abs=2 * (t[1] - t[0]))
-    assert out["peak_force_N"] == pytest.approx(1e5) and out["n_steps"] == 11 and out["wall_time_s"] == 1.5
+    assert out["peak_working_force_N"] == pytest.approx(1e5) and out["n_steps"] == 11 and out["wall_time_s"] == 1.5
     assert out["lap_particle_count"] == 0 and out["n_particles"] == s.state.x.shape[0]
+
+
+def test_working_force_and_impact_of_a_ram_striking_its_stops(setup):
+    """A force-driven ram: the force rises to 3e7 N/m until the die closes at step 600, then spikes to 9e7 N/m
+    and decays. The working force is the peak before closure, the impact the spike, at its own time; the
+    summary names both (times the slab thickness) and reports the energy ratio as a maximum."""
+    t = np.linspace(0.0, 0.1, 1001)
+    land = setup.facts.closure_travel
+    travel = np.minimum(land, land * t / t[600])
+    force = np.where(t < t[600], 3.0e7 * t / t[600], 0.0)
+    force[600:610] = np.linspace(9.0e7, 1.0e7, 10)
+    force[610:] = 2.0e7
+    traj = _trajectory(t, travel, force)
+    peaks = outcomes.force_peaks(setup, traj)
+    th = setup.facts.thickness
+    shut = int(np.nonzero(land - travel <= outcomes.CLOSURE_TOL * DX)[0][0])
+    assert peaks["working"] == pytest.approx(float(force[:shut].max()) * th, rel=1e-6) and shut <= 600
+    assert peaks["impact"] == pytest.approx(9.0e7 * th, rel=1e-6) and peaks["impact_step"] == 600
+    out = outcomes.summarize(setup, RunResult(setup.state, traj, 0, 1.0))
+    assert out["peak_working_force_N"] == pytest.approx(peaks["working"], rel=1e-6)
+    assert out["impact_force_N"] == pytest.approx(9.0e7 * th, rel=1e-6) and out["impact_time_s"] == t[600]
+    assert "kinetic_to_plastic_work" not in out and "peak_force_N" not in out
+    # Not closed: everything is working load, and there is no impact.
+    peaks = outcomes.force_peaks(setup, _trajectory(t, 0.5 * travel, force))
+    assert peaks == {"working": pytest.approx(9.0e7 * th, rel=1e-6)}

@@ -97,7 +97,10 @@ def parts(dim: int, n: int, steps: int, repeats: int, gradient: bool = False) ->
         "die contact": (contact, state.x, state.v),
         "rates (L, drho/dt)": (rates, state.x, state.v, state.rho),
         "constitutive": (constitutive, state.S, L, state.eps_p),
-        "diagnostics": (lambda st: solver.update_diagnostics(config, st.diag, st, jnp.zeros((), st.x.dtype)), state),
+        "diagnostics": (
+            lambda st: solver.update_diagnostics(config, st.diag, st, st, jnp.zeros((), st.x.dtype), params.dx),
+            state,
+        ),
         "single step": (lambda st, nb: step(st, nb, params), state, nbrs),
     }
     if gradient:

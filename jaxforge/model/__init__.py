@@ -12,7 +12,7 @@
 from jaxforge.model.config import SAVEABLE_FIELDS, Config, DieSpec
 from jaxforge.model.params import Params, make_params, material_columns
 from jaxforge.model.setup import SceneFacts, Setup
-from jaxforge.model.state import CHECKED_FIELDS, Diagnostics, DieState, State, init_state
+from jaxforge.model.state import CHECKED_FIELDS, MAX_STEP_MOVE, Diagnostics, DieState, State, init_state
 
 __all__ = [
     "Config",
@@ -27,5 +27,6 @@ __all__ = [
     "Setup",
     "SceneFacts",
     "CHECKED_FIELDS",
+    "MAX_STEP_MOVE",
     "SAVEABLE_FIELDS",
 ]

@@ -24,7 +24,10 @@ class Diagnostics(NamedTuple):
 
     ``nonfinite_step``: first step whose state was non-finite (-1: none), with the field index into
     :data:`CHECKED_FIELDS` and the particle. ``max_penetration``: the deepest any particle centre has been
-    inside a die [m] (negative: never touched). ``escaped_particle``: first particle that left the domain (-1).
+    inside a die [m] (negative: never touched). ``escaped_step``: first step after which a particle or a die
+    was outside the domain (-1: none), with ``escaped_particle`` and ``escaped_die`` (-1 where not that one).
+    ``jump_step``: first step in which a die or a particle moved more than :data:`MAX_STEP_MOVE` spacings
+    (-1: none), with ``jump_die`` or ``jump_particle`` (-1 where not that one) and ``jump_distance`` [m].
     """
 
     nonfinite_step: jnp.ndarray
@@ -32,9 +35,18 @@ class Diagnostics(NamedTuple):
     nonfinite_particle: jnp.ndarray
     max_penetration: jnp.ndarray
     escaped_particle: jnp.ndarray
+    escaped_die: jnp.ndarray
+    escaped_step: jnp.ndarray
+    jump_step: jnp.ndarray
+    jump_die: jnp.ndarray
+    jump_particle: jnp.ndarray
+    jump_distance: jnp.ndarray
 
 
 CHECKED_FIELDS = ("x", "v", "rho", "S", "eps_p")
+# A die or particle moving farther than this many particle spacings in one step passes through what it should
+# push (tunnelling): under the time step's Courant bound 0.3 h / (c_L + |v|) such a move needs a speed above c_L.
+MAX_STEP_MOVE = 0.5
 
 
 class State(NamedTuple):
@@ -110,8 +122,14 @@ def init_state(
             nonfinite_particle=jnp.array(-1, jnp.int32),
             max_penetration=jnp.array(-jnp.inf, dtype),
             escaped_particle=jnp.array(-1, jnp.int32),
+            escaped_die=jnp.array(-1, jnp.int32),
+            escaped_step=jnp.array(-1, jnp.int32),
+            jump_step=jnp.array(-1, jnp.int32),
+            jump_die=jnp.array(-1, jnp.int32),
+            jump_particle=jnp.array(-1, jnp.int32),
+            jump_distance=jnp.array(0.0, dtype),
         ),
     )
 
 
-__all__ = ["State", "DieState", "Diagnostics", "init_state", "CHECKED_FIELDS"]
+__all__ = ["State", "DieState", "Diagnostics", "init_state", "CHECKED_FIELDS", "MAX_STEP_MOVE"]

@@ -48,12 +48,14 @@ stroke fraction ``t / t_end``. Friction (not given in the paper): Coulomb 0.1 on
 
 from __future__ import annotations
 
+import jax.numpy as jnp
 import numpy as np
 
-from jaxforge import geometry, lattice
+from jaxforge import geometry, lattice, outcomes
 from jaxforge.materials import Material, al6061
 from jaxforge.model import Config, DieSpec, SceneFacts, init_state, make_params
 from jaxforge.model.timestep import scene_dt
+from jaxforge.outcomes import register_outcome
 from jaxforge.scenes import Parameter, Setup, register
 
 WALL = 0.03
@@ -377,35 +379,104 @@ def cavity_regions(setup: Setup) -> dict:
     raise ValueError(f"not a component scene: component={setup.facts.details.get('component')!r}")
 
 
-def cavity_points(setup: Setup, die_offsets, spacing: float | None = None) -> np.ndarray:
-    """Points of a cubic grid of ``spacing`` (default ``dx / 2``) inside the cavity left open in front
-    of the pistons at offsets ``die_offsets`` ``(n_dies, 3)``."""
+def _cavity_grid(setup: Setup, die_offsets, spacing: float | None):
+    """The cubic grid of ``spacing`` (default ``dx / 2``) over the die's cavity, ``(n_x, n_y, n_z, 3)``, and the
+    mask of its points inside the cavity left open in front of the pistons at ``die_offsets``."""
     spacing = 0.5 * float(setup.params.dx) if spacing is None else float(spacing)
     die = setup.config.dies[setup.facts.details["die"]].shape
     lo, hi = die.cut.bounds()
     axes = [np.arange(lo[i] + 0.5 * spacing, hi[i], spacing) for i in range(3)]
-    pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], -1)
-    keep = np.asarray(geometry.batched_sdf(die.cut)(pts)) < 0.0
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1)
+    return grid, open_cavity(setup, grid.reshape(-1, 3), die_offsets).reshape(grid.shape[:3])
+
+
+def open_cavity(setup: Setup, pts, die_offsets) -> np.ndarray:
+    """Mask of the points ``pts`` ``(n, 3)`` inside the cavity left open in front of the pistons at offsets
+    ``die_offsets`` ``(n_dies, 3)``."""
+    pts = np.asarray(pts, float)
+    die = setup.config.dies[setup.facts.details["die"]].shape
+    keep = np.asarray(geometry.batched_sdf(die.cut)(jnp.asarray(pts))) < 0.0
     offsets = np.asarray(die_offsets)
     for p in setup.facts.details["pistons"]:
         face = np.asarray(p["face"]) + offsets[p["die"]]
         keep &= (pts - face) @ np.asarray(p["direction"]) > 0.0
-    return pts[keep]
+    return keep
+
+
+def cavity_points(setup: Setup, die_offsets, spacing: float | None = None) -> np.ndarray:
+    """Points of a cubic grid of ``spacing`` (default ``dx / 2``) inside the cavity left open in front
+    of the pistons at offsets ``die_offsets`` ``(n_dies, 3)``."""
+    grid, keep = _cavity_grid(setup, die_offsets, spacing)
+    return grid[keep]
+
+
+def _filled(setup: Setup, x, pts) -> np.ndarray:
+    """Whether each of the points ``pts`` lies within ``dx`` of a particle centre ``x``."""
+    from scipy.spatial import cKDTree
+
+    dist, _ = cKDTree(np.asarray(x)).query(pts, k=1)
+    return dist <= float(setup.params.dx)
 
 
 def fill_fraction(setup: Setup, x, die_offsets, spacing: float | None = None) -> dict:
     """Fraction of cavity sample points (:func:`cavity_points`) within ``dx`` of a particle: overall
     (``"total"``) and for each of :func:`cavity_regions`."""
-    from scipy.spatial import cKDTree
-
     pts = cavity_points(setup, die_offsets, spacing)
-    dist, _ = cKDTree(np.asarray(x)).query(pts, k=1)
-    filled = dist <= float(setup.params.dx)
+    filled = _filled(setup, x, pts)
     out = {"total": float(filled.mean())}
     for name, shape in cavity_regions(setup).items():
         inside = np.asarray(geometry.batched_sdf(shape)(pts)) < 0.0
         out[name] = float(filled[inside].mean()) if inside.any() else float("nan")
     return out
+
+
+def underfill_regions(setup: Setup, x, die_offsets, max_regions: int = 5) -> list[dict]:
+    """Connected unfilled parts of the open cavity (:func:`cavity_points` not within ``dx`` of a particle),
+    largest first: centroid ``x``, ``y``, ``z`` [m], ``volume_m3``, and ``region``, the first of
+    :func:`cavity_regions` holding the centroid (``None``: none does)."""
+    from scipy import ndimage
+
+    grid, keep = _cavity_grid(setup, die_offsets, None)
+    spacing = 0.5 * float(setup.params.dx)
+    empty = np.zeros(keep.shape, bool)
+    empty[keep] = ~_filled(setup, x, grid[keep])
+    labels, n = ndimage.label(empty)
+    regions = []
+    for lab in range(1, n + 1):
+        pts = grid[labels == lab]
+        regions.append((pts.mean(0), pts.shape[0] * spacing**3))
+    regions.sort(key=lambda r: -r[1])
+    shapes = cavity_regions(setup)
+    out = []
+    for c, volume in regions[:max_regions]:
+        name = next((k for k, sh in shapes.items() if float(sh.sdf(jnp.asarray(c))) < 0.0), None)
+        out.append({"x": float(c[0]), "y": float(c[1]), "z": float(c[2]), "volume_m3": volume, "region": name})
+    return out
+
+
+def flash_mass_fraction(setup: Setup, x, mass, die_offsets) -> float:
+    """Mass fraction of the blank whose centre lies outside the open cavity: metal pressed past a piston into
+    its bore or into the die wall (a closed die has no flash lands, so this is its flash)."""
+    out = ~open_cavity(setup, x, die_offsets)
+    mass = np.asarray(mass, float)
+    return float(np.sum(mass * out) / np.sum(mass))
+
+
+@register_outcome("component_fill")
+def _component_outcomes(setup: Setup, result) -> dict:
+    """Fill, under-fill and flash of a component scene's final state (nothing for other scenes)."""
+    if setup.facts.details.get("component") not in ("component-1", "component-2"):
+        return {}
+    x, mass, offsets = np.asarray(result.state.x), np.asarray(result.state.mass), result.state.dies.offset
+    fill = fill_fraction(setup, x, offsets)
+    flash = flash_mass_fraction(setup, x, mass, offsets)
+    return {
+        "fill_fraction": fill.pop("total"),
+        "fill_by_region": fill,
+        "underfill_regions": underfill_regions(setup, x, offsets),
+        "flash_mass_fraction": flash,
+        "flash_mass_kg": flash * float(np.sum(np.asarray(outcomes.real_mass(setup, mass)))),
+    }
 
 
 _COMMON = {

@@ -120,7 +120,8 @@ def make_step(config: Config, *, update_neighbors: bool = True) -> Callable:
         )
         if config.track_energy:
             new = new._replace(fields=energy.accumulate(config, params, state, new, p, ctx))
-        return new._replace(diag=update_diagnostics(config, state.diag, new, contact.penetration)), nbrs
+        diag = update_diagnostics(config, state.diag, state, new, contact.penetration, params.dx)
+        return new._replace(diag=diag), nbrs
 
     return step
 
