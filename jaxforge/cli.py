@@ -248,11 +248,13 @@ def _run(args) -> int:
         "closure_time_s",
         "fill_fraction",
         "flash_mass_fraction",
-        "peak_force_N",
+        "peak_working_force_N",
+        "impact_force_N",
         "max_plastic_strain",
         "lap_particle_count",
     ):
-        print(f"  {key}: {summary.get(key)}")
+        if key in summary:
+            print(f"  {key}: {summary[key]}")
     print(f"wrote {h5_path}, {out / io.XDMF_NAME}, {out / SUMMARY_NAME}, " + ", ".join(p.name for p in pictures))
     return 0
 

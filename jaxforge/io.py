@@ -24,6 +24,8 @@ Layout of ``result.h5`` (``F`` saved frames, the initial state being frame 0; ``
 | `/frames/die_offset` | `(F, D, d)` | the dies' offsets from their initial place at each frame [m] |
 | `/dies/t` | `(S,)` | time after each step [s]; attributes `names`, `motions` |
 | `/dies/offset`, `/dies/velocity`, `/dies/force` | `(S, D, d)` | each die's offset [m], velocity [m/s] and the workpiece's reaction on it [N; 2D: on the slab] after every step |
+| `/die_geometry/DIE/points`, `cells` | `(P, d)`, `(C, 2 or 4)` | each die's surface mesh in its own frame (:mod:`jaxforge.die_mesh`): points [m], and cells indexing them (2D: line segments, 3D: quadrilaterals); attribute `cell_type` |
+| `/die_geometry/DIE/frames/I` | `(P, d)` | a moving die's mesh points at frame `I`, moved by its offset [m] (one dataset per frame, so that XDMF readers take them whole) |
 | `/restart` attributes | | `current`: the slot holding the latest complete state |
 | `/restart/slotK` attributes | | `frames`, `steps`: the frame count and step at which the slot's state stands (-1: being written) |
 | `/restart/slotK/state/...` | as in `State` | the engine's own values (2D: per metre of depth; no unit attributes) of every leaf of the state pytree (`x`, `v`, `rho`, `S`, `eps_p`, `mass`, `material_id`, `x0`, `fields/NAME`, `dies/offset`, ..., `t`, `step`, `diag/...`) |
@@ -34,9 +36,10 @@ Layout of ``result.h5`` (``F`` saved frames, the initial state being frame 0; ``
 Every dataset outside ``/restart`` (and the strings ``/config``, ``/outcomes/json``) has a ``unit`` attribute,
 ``"1"`` for dimensionless values; the datasets that mass scaling changed also have ``scaled_by``.
 
-The XDMF file (``result.xmf``) holds one Polyvertex grid per complete frame in a temporal collection; its
-geometry and attributes are hyperslabs of the ``/frames`` datasets, plus the ``/particles`` constants
-(boolean fields are left out of it).
+The XDMF file (``result.xmf``) holds one Polyvertex grid per complete frame in a temporal collection
+``particles``; its geometry and attributes are hyperslabs of the ``/frames`` datasets, plus the ``/particles``
+constants (boolean fields are left out of it). Beside it, one temporal collection ``die_DIE`` per die holds the
+die's mesh at each frame (a polyline in 2D, a quadrilateral surface in 3D), so the dies move with the forging.
 """
 
 from __future__ import annotations
@@ -53,8 +56,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxforge.die_mesh import die_mesh
 from jaxforge.jaxmd import partition
 from jaxforge.model import Setup
+from jaxforge.motions import Fixed
 from jaxforge.solver import RunResult, Trajectory, allocate_neighbors, frame_fields
 
 FORMAT = "jaxforge-result"
@@ -331,6 +336,7 @@ class ResultFile:
             _extendable(dg, "t", (), np.asarray(state.t).dtype, rows).attrs["unit"] = "s"
             for name, unit in (("offset", "m"), ("velocity", "m/s"), ("force", "N")):
                 _extendable(dg, name, offset0.shape, offset0.dtype, rows).attrs["unit"] = unit
+            _write_die_geometry(h5, setup, offset0.dtype)
             scaled = [ds.name.lstrip("/") for ds in _datasets(h5) if "scaled_by" in ds.attrs]
             if scaled:
                 h5.attrs["mass_scaled"] = scaled
@@ -363,6 +369,9 @@ class ResultFile:
             frames, steps = out._restart_point()
             for ds in h5["frames"].values():
                 ds.resize(frames, axis=0)
+            for die in h5["die_geometry"].values():
+                for name in [n for n in die.get("frames", {}) if int(n) >= frames]:
+                    del die["frames"][name]
             for ds in h5["dies"].values():
                 ds.resize(steps, axis=0)
             h5.attrs.update(n_frames=frames, steps_done=steps)
@@ -398,6 +407,13 @@ class ResultFile:
         for name, data in frames.items():
             _append(fr[name], data)
         _append(fr["die_offset"], die_offset)
+        die_offset = np.asarray(die_offset)
+        first = fr["t"].shape[0] - die_offset.shape[0]
+        for k, die in enumerate(self.h5["die_geometry"].values()):
+            if "frames" in die:
+                points = die["points"][()]
+                for i, off in enumerate(die_offset[:, k].astype(points.dtype)):
+                    die["frames"].create_dataset(str(first + i), data=points + off).attrs["unit"] = "m"
 
     def append(self, state, trajectory: Trajectory, nbrs, wall_time_s: float) -> None:
         """Write a finished chunk: its frames, every step's die state, and the chunk's final ``state`` and
@@ -482,6 +498,24 @@ class ResultFile:
         self.h5.flush()
 
 
+def _write_die_geometry(h5: h5py.File, setup: Setup, dtype) -> None:
+    """Each die's surface mesh (:func:`jaxforge.die_mesh.die_mesh`) over the domain and a tenth of its size
+    around it, at spacing ``dx / 2`` in 2D and ``dx`` in 3D; a moving die's moved points follow per frame."""
+    config = setup.config
+    lo, hi = (np.asarray(c, float) for c in config.domain)
+    pad = 0.1 * (hi - lo)
+    spacing = float(setup.params.dx) * (0.5 if config.dim == 2 else 1.0)
+    gg = h5.create_group("die_geometry")
+    gg.attrs["cell_type"] = "segment" if config.dim == 2 else "quadrilateral"
+    for spec in config.dies:
+        points, cells = die_mesh(spec.shape, (lo - pad, hi + pad), spacing)
+        g = gg.create_group(spec.name)
+        g.create_dataset("points", data=points.astype(dtype)).attrs["unit"] = "m"
+        g.create_dataset("cells", data=cells).attrs["unit"] = "1"
+        if not isinstance(spec.motion, Fixed):
+            g.create_group("frames")
+
+
 def _file_reporting(h5: h5py.File) -> _Reporting:
     return _Reporting(float(h5.attrs.get("thickness", 1.0)), float(h5.attrs.get("mass_scale", 1.0)))
 
@@ -559,6 +593,25 @@ def _attribute(grid: ET.Element, name: str, ds: h5py.Dataset, h5_name: str, fram
         ET.SubElement(grid, "Attribute", Name=name, AttributeType=kind, Center="Node").append(item)
 
 
+def _die_series(domain: ET.Element, name: str, die: h5py.Group, rel: str, times, dim: int) -> None:
+    """The temporal collection ``die_NAME`` of the die's mesh at each frame's time (its moved points when it
+    moves, the same points otherwise)."""
+    cells = die["cells"]
+    if not cells.shape[0]:
+        return
+    series = ET.SubElement(domain, "Grid", Name=f"die_{name}", GridType="Collection", CollectionType="Temporal")
+    topology = "Polyline" if dim == 2 else "Quadrilateral"
+    for i, t in enumerate(times):
+        grid = ET.SubElement(series, "Grid", Name=f"die_{name}_{i}", GridType="Uniform")
+        ET.SubElement(grid, "Time", Value=repr(float(t)))
+        top = ET.SubElement(
+            grid, "Topology", TopologyType=topology, NumberOfElements=str(cells.shape[0]), NodesPerElement=str(cells.shape[1])
+        )
+        top.append(_data_item(cells, rel))
+        geo = ET.SubElement(grid, "Geometry", GeometryType="XY" if dim == 2 else "XYZ")
+        geo.append(_data_item(die["frames"][str(i)] if "frames" in die else die["points"], rel))
+
+
 def write_xdmf(h5, xdmf_path=None) -> Path:
     """Write the XDMF file for the complete frames of the result file ``h5`` (a path or an open
     ``h5py.File``), by default ``result.xmf`` beside it, replacing any earlier one atomically. Returns its path."""
@@ -588,6 +641,8 @@ def write_xdmf(h5, xdmf_path=None) -> Path:
                 _attribute(grid, name, ds, rel, i, dim)
         for name, ds in statics:
             _attribute(grid, name, ds, rel, None, dim)
+    for name, die in h5["die_geometry"].items() if "die_geometry" in h5 else ():
+        _die_series(domain, name, die, rel, times, dim)
     ET.indent(root)
     tmp = xdmf_path.with_name(xdmf_path.name + ".tmp")
     tmp.write_text('<?xml version="1.0" ?>\n' + ET.tostring(root, encoding="unicode") + "\n")

@@ -22,9 +22,7 @@ RUN = ["upsetting-2d", "--set", "dx=0.02", "reduction=0.02", "--steps", "300", "
 SUMMARY_KEYS = {
     "closed",
     "closure_time_s",
-    "fill_fraction",
-    "flash_mass_fraction",
-    "peak_force_N",
+    "peak_working_force_N",
     "max_plastic_strain",
     "lap_particle_count",
     "n_particles",
@@ -148,10 +146,11 @@ def test_run_writes_xdmf_summary_and_pictures(full_run):
     summary = json.loads((full_run / "summary.json").read_text())
     assert SUMMARY_KEYS <= set(summary)
     assert summary["n_steps"] == 300 and summary["n_particles"] == 100 and isinstance(summary["closed"], bool)
-    assert summary["parameters"]["dx"] == 0.02 and summary["fill_fraction"] is None
-    for name in ("plastic_strain.png", "strata.png", "die_position.png"):
+    assert summary["parameters"]["dx"] == 0.02 and "fill_fraction" not in summary
+    for name in ("plastic_strain.png", "die_position.png"):
         img = imread(full_run / name)
         assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100 and np.ptp(img) > 0
+    assert not (full_run / "strata.png").exists()  # upsetting has no strata
 
 
 def test_xdmf_opens_in_vtk_reader_with_every_frame(full_run):
@@ -169,7 +168,7 @@ def test_xdmf_opens_in_vtk_reader_with_every_frame(full_run):
         np.testing.assert_allclose(times, f["frames/t"][:], rtol=1e-6)
         reader.UpdateTimeStep(times[-1])
         reader.Update()
-        grid = reader.GetOutputDataObject(0)
+        grid = reader.GetOutputDataObject(0).GetBlock(0)  # the particles; the dies follow
         points = vtk_to_numpy(grid.GetPoints().GetData())
         np.testing.assert_array_equal(points[:, :2], f["frames/x"][-1])
         eps = vtk_to_numpy(grid.GetPointData().GetArray("eps_p"))

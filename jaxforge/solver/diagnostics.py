@@ -42,14 +42,15 @@ def update_diagnostics(config: Config, diag: Diagnostics, previous: State, state
         off = state.dies.offset
         # A die is gone once its moved bounding box no longer overlaps the domain (or its offset is not finite).
         die_out = jnp.any((die_lo + off > hi) | (die_hi + off < lo) | ~jnp.isfinite(off), -1)
-    first_out, first_die_out = _first_bad(outside), _first_bad(die_out)
+    none = jnp.array(-1, jnp.int32)
+    first_out, first_die_out = _first_bad(outside), _first_bad(die_out) if config.dies else none
     escape = (diag.escaped_step < 0) & ((first_out >= 0) | (first_die_out >= 0))
     move = safe_norm(state.x - previous.x)
     die_move = safe_norm(state.dies.offset - previous.dies.offset) if config.dies else jnp.zeros(0, move.dtype)
     limit = MAX_STEP_MOVE * dx
     # A non-finite move is not a jump (it compares False): the non-finite state is reported instead.
     particle_jump, die_jump = move > limit, die_move > limit
-    first_jump, first_die_jump = _first_bad(particle_jump), _first_bad(die_jump)
+    first_jump, first_die_jump = _first_bad(particle_jump), _first_bad(die_jump) if config.dies else none
     jump = (diag.jump_step < 0) & ((first_jump >= 0) | (first_die_jump >= 0))
     distance = jnp.where(
         first_die_jump >= 0,
