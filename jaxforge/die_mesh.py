@@ -50,9 +50,11 @@ def die_mesh(shape: Shape, region, spacing: float) -> tuple[np.ndarray, np.ndarr
         points, cells, n = [], [], 0
         for line in lines:
             line = np.clip(line, lo, hi)
+            closed = len(line) > 2 and np.array_equal(line[0], line[-1])
+            line = line[:-1] if closed else line
             points.append(line)
             idx = np.arange(n, n + len(line))
-            cells.append(np.stack([idx[:-1], idx[1:]], -1))
+            cells.append(np.stack([idx, np.roll(idx, -1)], -1) if closed else np.stack([idx[:-1], idx[1:]], -1))
             n += len(line)
         if not points:
             return np.zeros((0, 2)), np.zeros((0, 2), np.int64)

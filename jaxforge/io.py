@@ -605,7 +605,11 @@ def _die_series(domain: ET.Element, name: str, die: h5py.Group, rel: str, times,
         grid = ET.SubElement(series, "Grid", Name=f"die_{name}_{i}", GridType="Uniform")
         ET.SubElement(grid, "Time", Value=repr(float(t)))
         top = ET.SubElement(
-            grid, "Topology", TopologyType=topology, NumberOfElements=str(cells.shape[0]), NodesPerElement=str(cells.shape[1])
+            grid,
+            "Topology",
+            TopologyType=topology,
+            NumberOfElements=str(cells.shape[0]),
+            NodesPerElement=str(cells.shape[1]),
         )
         top.append(_data_item(cells, rel))
         geo = ET.SubElement(grid, "Geometry", GeometryType="XY" if dim == 2 else "XYZ")

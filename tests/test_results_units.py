@@ -27,7 +27,24 @@ SMALL = {
     "taylor-bar": {"dx": 0.0016},
 }
 # Every unit a result file may use; a new one must be added here on purpose.
-UNITS = {"1", "m", "s", "m/s", "m/s^2", "kg", "kg/m^3", "N", "Pa", "J", "K", "1/s", "1/degC", "J/(kg K)", "Pa s^m", "rad/s"}
+UNITS = {
+    "1",
+    "m",
+    "s",
+    "m/s",
+    "m/s^2",
+    "kg",
+    "kg/m^3",
+    "N",
+    "Pa",
+    "J",
+    "K",
+    "1/s",
+    "1/degC",
+    "J/(kg K)",
+    "Pa s^m",
+    "rad/s",
+}
 AL6061_DENSITY = 2700.0
 
 
