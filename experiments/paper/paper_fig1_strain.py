@@ -44,14 +44,15 @@ SCALARS = (
     "flash_mass_fraction",
     "flash_mass_fraction_smooth",
     "flash_mass_kg",
-    "peak_force_N",
+    "peak_working_force_N",
+    "impact_force_N",
     "press_work_J",
     "max_plastic_strain",
     "lap_particle_count",
     "lap_particle_count_smooth",
     "plastic_work_J",
     "max_kinetic_energy_J",
-    "kinetic_to_plastic_work",
+    "max_kinetic_to_plastic_work",
     "n_particles",
     "n_steps",
     "wall_time_s",
@@ -73,15 +74,15 @@ def run_case(scene: str = "impression-die-2d", **overrides):
         f"{scene} {overrides}: {summary['n_particles']} particles, {summary['n_steps']} steps in "
         f"{time.perf_counter() - t0:.1f} s; closed={summary['closed']} at {summary['closure_time_s']}, "
         f"fill={summary['fill_fraction']}, flash={summary['flash_mass_fraction']}, "
-        f"peak force={summary['peak_force_N']:.3g} N, max strain={summary['max_plastic_strain']:.3g}, "
-        f"KE/plastic work={summary['kinetic_to_plastic_work']}",
+        f"peak working force={summary['peak_working_force_N']:.3g} N, impact={summary.get('impact_force_N')}, "
+        f"max strain={summary['max_plastic_strain']:.3g}, max KE/plastic work={summary.get('max_kinetic_to_plastic_work')}",
         flush=True,
     )
     return setup, result, summary
 
 
 def scalars(summary: dict) -> dict:
-    return {k: summary[k] for k in SCALARS}
+    return {k: summary[k] for k in SCALARS if k in summary}
 
 
 def frame_index(result, t: float) -> int:

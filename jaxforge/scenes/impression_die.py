@@ -62,7 +62,7 @@ Choices the paper leaves open, and what is chosen:
   in explicit forming codes: the wave speed and so the time step grow by ``sqrt(10)``; the press force, yield,
   hardening and all volumes stay the paper's, the ram mass is not scaled). Together: 22.6k steps of 3.5e-6 s,
   a few minutes. Mass scaling is honest only while the blank's kinetic energy stays small against the
-  plastic work: :func:`jaxforge.outcomes.summarize` reports ``kinetic_to_plastic_work`` (2.8 %, 4.1 % and
+  plastic work: :func:`jaxforge.outcomes.summarize` reports ``max_kinetic_to_plastic_work`` (2.8 %, 4.1 % and
   9.9 % at 3.0e5, 4.0e5 and 8.0e5 N). Reported masses (flash) are the unscaled ones.
   ``modulus_scale`` alternatively scales K and G (the paper's 3D speed-up), at the price of a compressible
   blank (8 % volume loss at 60 MPa for 1/100).
