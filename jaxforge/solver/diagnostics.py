@@ -40,8 +40,8 @@ def update_diagnostics(config: Config, diag: Diagnostics, previous: State, state
     if config.dies:
         die_lo, die_hi = _die_bounds(config, state.x.dtype)
         off = state.dies.offset
-        # A die is gone once its moved bounding box no longer overlaps the domain (or its offset is not finite).
-        die_out = jnp.any((die_lo + off > hi) | (die_hi + off < lo) | ~jnp.isfinite(off), -1)
+        # A die is gone once its moved bounding box no longer overlaps the domain.
+        die_out = jnp.any((die_lo + off > hi) | (die_hi + off < lo), -1)
     none = jnp.array(-1, jnp.int32)
     first_out, first_die_out = _first_bad(outside), _first_bad(die_out) if config.dies else none
     escape = (diag.escaped_step < 0) & ((first_out >= 0) | (first_die_out >= 0))
@@ -73,10 +73,14 @@ def update_diagnostics(config: Config, diag: Diagnostics, previous: State, state
 
 
 def raise_diagnostics(config: Config, diag: Diagnostics) -> None:
-    """Raise :class:`SimulationError` for the earliest problem the diagnostics record: a die or particle that
-    moved more than :data:`~jaxforge.model.MAX_STEP_MOVE` spacings in one step, one that left the domain, or a
-    non-finite value; the message names the step and the die or particle."""
+    """Raise :class:`SimulationError` for the earliest problem the diagnostics record: a non-finite value, a die or
+    particle that moved more than :data:`~jaxforge.model.MAX_STEP_MOVE` spacings in one step, or one that left
+    the domain (in this order within one step); the message names the step and the die or particle."""
     problems = []
+    step = int(diag.nonfinite_step)
+    if step >= 0:
+        field, particle = CHECKED_FIELDS[int(diag.nonfinite_field)], int(diag.nonfinite_particle)
+        problems.append((step, f"non-finite {field} at step {step}, particle {particle}"))
     step = int(diag.jump_step)
     if step >= 0:
         die, distance = int(diag.jump_die), float(diag.jump_distance)
@@ -84,7 +88,7 @@ def raise_diagnostics(config: Config, diag: Diagnostics) -> None:
         problems.append(
             (
                 step,
-                f"{what} moved {distance:.3g} m in step {step}, more than {MAX_STEP_MOVE:g} particle spacing: it "
+                f"{what} moved {distance:.3g} m in step {step}, more than {MAX_STEP_MOVE:g} particle spacings: it "
                 "passes through what it should push (the force is too large for the mass, or the time step too long)",
             )
         )
@@ -93,9 +97,5 @@ def raise_diagnostics(config: Config, diag: Diagnostics) -> None:
         die = int(diag.escaped_die)
         what = f"die {config.dies[die].name!r}" if die >= 0 else f"particle {int(diag.escaped_particle)}"
         problems.append((step, f"{what} left the domain {config.domain} in step {step}"))
-    step = int(diag.nonfinite_step)
-    if step >= 0:
-        field, particle = CHECKED_FIELDS[int(diag.nonfinite_field)], int(diag.nonfinite_particle)
-        problems.append((step, f"non-finite {field} at step {step}, particle {particle}"))
     if problems:
         raise SimulationError(min(problems, key=lambda p: p[0])[1])
