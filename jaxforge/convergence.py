@@ -1,5 +1,6 @@
 """Numerics of convergence studies: measured orders, Richardson-type extrapolation, Pareto fronts, windowed
-relative errors and the cheapest run per error target. Pure numpy, no simulation.
+relative errors, the cheapest run per error target, and the exact homogeneous solution of frictionless
+upsetting. Pure numpy and scipy, no simulation.
 
 Used by ``experiments/validation/convergence.py`` (accuracy against cost); each function works on plain
 numbers, arrays or lists of dicts (rows) so that it can be checked on data with a known answer
@@ -9,6 +10,7 @@ numbers, arrays or lists of dicts (rows) so that it can be checked on data with 
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import brentq
 
 #: Windows of height reduction the force error is reported over, beside a case's own window.
 WINDOWS = ((0.05, 0.20), (0.05, 0.40))
@@ -115,3 +117,58 @@ def cheapest(rows: list[dict], key: str, targets=TARGETS) -> dict:
             picks[f"{target:g}"] = {k: best[k] for k in ("setting", "n", "dx", "particles", "wall_s")}
             picks[f"{target:g}"][key] = best[key]
     return picks
+
+
+def homogeneous_compression(K, G, sigma_y, H, dim: int, log_strain: float, n_sub: int = 2000) -> dict:
+    """Exact single-point integration of the hypoelastic J2 model (linear EOS ``P = K (rho/rho0 - 1)``,
+    Hooke's law on the deviator, radial return with linear hardening ``sigma_y + H eps_p``) under frictionless
+    upsetting's mixed boundary conditions: the log strain along the die axis imposed in ``n_sub`` equal steps
+    from 0 to ``-log_strain``, the lateral stress zero (``dim=2``: plane strain, the out-of-plane strain zero;
+    ``dim=3``: both lateral directions free and equal, a uniaxial stress state).
+
+    Returns arrays over the ``n_sub + 1`` points: ``strain`` (the imposed ``ln(H0/H)``), ``stress`` (the
+    compressive true axial stress), ``area`` (the cross-section over its initial value) and ``eps_p``."""
+    if dim not in (2, 3):
+        raise ValueError(f"dim must be 2 or 3, got {dim}")
+    eps = np.linspace(0.0, float(log_strain), n_sub + 1)
+    free = [0] if dim == 2 else [0, 1]  # the lateral directions; axis 2 is the die axis, axis 1 in 2D is fixed
+    S = np.zeros(3)  # deviator (lateral, lateral or out-of-plane, axial)
+    e = np.zeros(3)  # accumulated log strains
+    eps_p = 0.0
+    out = {"stress": [0.0], "area": [1.0], "eps_p": [0.0]}
+
+    def update(de_lat, de_ax, S, eps_p, e):
+        de = np.zeros(3)
+        de[free] = de_lat
+        de[2] = de_ax
+        trial = S + 2 * G * (de - de.sum() / 3)
+        vm = np.sqrt(1.5 * trial @ trial)
+        d_p = max(vm - (sigma_y + H * eps_p), 0.0) / (3 * G + H)
+        S_new = trial * (1 - 3 * G * d_p / vm) if d_p > 0 else trial
+        p = K * (np.exp(-(e + de).sum()) - 1.0)
+        return S_new, d_p, S_new - p, de
+
+    for i in range(n_sub):
+        de_ax = eps[i] - eps[i + 1]
+        span = 2 * abs(de_ax) + 1e-300
+        de_lat = brentq(lambda d: update(d, de_ax, S, eps_p, e)[2][0], -span, span, xtol=1e-16)
+        S, d_p, sigma, de = update(de_lat, de_ax, S, eps_p, e)
+        eps_p, e = eps_p + d_p, e + de
+        out["stress"].append(-sigma[2])
+        out["area"].append(float(np.exp(e[free].sum())))
+        out["eps_p"].append(eps_p)
+    return {"strain": eps, **{k: np.asarray(v) for k, v in out.items()}}
+
+
+def exact_upsetting_force(material, dim: int, width: float, height: float, stroke, n_sub: int = 2000):
+    """Frictionless upsetting force at die travel ``stroke`` (array) from :func:`homogeneous_compression`: per
+    metre of depth for a plane-strain block ``width`` wide (``dim=2``) [N/m], or for a cylinder of diameter
+    ``width`` (``dim=3``) [N]; ``material`` is a :class:`jaxforge.materials.Material` with scalar constants.
+    Also returns the exact equivalent plastic strain at ``stroke``."""
+    K, G, sy, Hm = (float(np.ravel(c)[0]) for c in (material.K, material.G, material.sigma_y, material.H))
+    stroke = np.asarray(stroke, float)
+    strain = np.log(height / (height - stroke))
+    sol = homogeneous_compression(K, G, sy, Hm, dim, max(float(np.max(strain)), 1e-12), n_sub)
+    area0 = width if dim == 2 else np.pi * width**2 / 4
+    force = np.interp(strain, sol["strain"], sol["stress"] * sol["area"]) * area0
+    return force, np.interp(strain, sol["strain"], sol["eps_p"])

@@ -60,9 +60,11 @@ class Config:
         kernel: kernel name, see :data:`jaxforge.kernels.KERNELS`.
         gradient_correction: multiply the velocity gradient by the inverse of the kernel's moment matrix
             (:func:`jaxforge.physics.gradient_correction`), so that it is exact for linear velocity fields
-            at free surfaces too; without it a rigidly spinning body gets a spurious strain rate there.
+            at free surfaces too; without it a rigidly spinning body gets a spurious strain rate there, and
+            a particle at a free surface strains less than its neighbours. With ``die_ghosts`` the moment
+            matrix includes the die images.
         die_ghosts: complete the kernel of particles near a die with their mirror images across it
-            (:mod:`jaxforge.boundary`); not combined with ``gradient_correction``.
+            (:mod:`jaxforge.boundary`).
         momentum_correction: the stress divergence with kernel gradients corrected by the moment matrix
             (:func:`jaxforge.physics.momentum_sum`'s ``correction``, die images included), so that particles
             with cut-off kernels at a free surface carry their share of the stress; not combined with
@@ -116,8 +118,6 @@ class Config:
         names = [d.name for d in self.dies]
         if len(set(names)) != len(names):
             raise ValueError(f"die names must be unique, got {names}")
-        if self.die_ghosts and self.gradient_correction:
-            raise ValueError("die_ghosts and gradient_correction cannot be combined")
         if self.die_ghosts and not self.dies:
             raise ValueError("die_ghosts needs at least one die")
         if self.die_ghosts and self.track_energy:

@@ -87,6 +87,9 @@ def make_step(config: Config, *, update_neighbors: bool = True) -> Callable:
         mat = ctx.mat
         v = _hold_clamped(state, state.v + dt * acc)
         x = state.x + dt * v
+        # With die ghosts the images' sums join the particles' before the correction: the moment matrix then
+        # includes the images too (the momentum correction's, when that is on).
+        corrected_here = config.gradient_correction and not config.die_ghosts
         L, drho = physics.rate_sums(
             ctx.kernel,
             state.x,
@@ -95,15 +98,21 @@ def make_step(config: Config, *, update_neighbors: bool = True) -> Callable:
             v,
             state.mass,
             state.mass / state.rho,
-            correction=config.gradient_correction,
-            # The momentum correction's moment matrix is the same (no die images with gradient_correction).
-            moment_inverse=None if correction is None else jnp.swapaxes(correction, -1, -2),
+            correction=corrected_here,
+            moment_inverse=None if correction is None or not corrected_here else jnp.swapaxes(correction, -1, -2),
         )
         if config.die_ghosts:
             L_img, drho_img = boundary.rates(
                 ctx.kernel, im, state.x, nbrs.idx, params.h, v, state.mass, state.mass / state.rho, state.dies
             )
             L, drho = L + L_img, drho + drho_img
+            if config.gradient_correction:
+                C = _kernel_correction(config, params, state, nbrs.idx, im) if correction is None else correction
+                L = L @ jnp.swapaxes(C, -1, -2)
+        if config.gradient_correction:
+            # The continuity equation from the corrected divergence: the plain sum's cut-off kernel at a free
+            # surface reads an isochoric flow as compression there.
+            drho = -state.rho * jnp.trace(L, axis1=-2, axis2=-1)
         for term in config.density_rates:
             drho = drho + term.drho(p, ctx)
         rho = state.rho + dt * drho

@@ -1,0 +1,197 @@
+"""Frictionless upsetting over a matrix of materials and resolutions against the exact homogeneous solution.
+
+Plane-strain block (0.2 x 0.2 m, ``n`` particles across) and cylinder (0.18 m across, 0.12 m high, ``n``
+across) between flat frictionless dies (the ``upsetting`` scene's set-up, die ghosts and density diffusion on,
+the die ramped to 10 m/s), compressed to 41 % height reduction. The material keeps Al 6061's moduli and
+density; its yield stress ``sigma_y`` and hardening modulus ``H`` span the matrix. The reference is the exact
+single-point integration of the same hypoelastic J2 model under the same mixed boundary conditions
+(:func:`jaxforge.convergence.exact_upsetting_force`: log strains, the axial strain imposed, zero lateral
+stress), on the cross-section the particles occupy.
+
+For each run, at 10, 20, 30 and 40 % reduction:
+
+* ``err``: the upper die's force over the exact one, minus 1, averaged over +-0.5 % of reduction (about
+  two wave transits at 10 across);
+* ``gap``: the largest gap between a particle at the free surface and its lattice neighbour one spacing
+  inwards, along that lateral lattice axis, over the homogeneous spacing ``dx / (1 - r)`` (plane strain) or
+  ``dx / sqrt(1 - r)`` (cylinder); 1 when the surface column stays with the block;
+* ``ep_surface``, ``ep_interior``: the mean plastic strain of those surface particles, and of the particles
+  within half the initial half-width of the axis, over the exact plastic strain.
+
+Settings are given by flags (the scene's ``h_factor`` and ``alpha``; ``--gradient-correction`` and
+``--momentum-correction`` set the :class:`~jaxforge.model.Config` flags). Each run is appended to
+``experiments/results/upsetting_matrix/<tag>.json`` as it finishes, so a study can be split across processes
+with different tags::
+
+    python experiments/validation/upsetting_matrix.py --dim 2 --across 10 20 --materials 20:10 500:0 --tag x
+    python experiments/validation/upsetting_matrix.py --dim 3 --across 6 9 --gradient-correction \\
+        --momentum-correction --alpha 0 --tag y
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+import jaxforge as jf
+from jaxforge.convergence import exact_upsetting_force
+from jaxforge.scenes.upsetting import upsetting_setup
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # experiments/, for record.py
+import record  # noqa: E402
+
+RESULTS = record.results_dir(__file__)
+POINTS = (0.1, 0.2, 0.3, 0.4)
+#: ``(width, height)`` of the block (2D) and the cylinder (3D) [m].
+SIZE = {2: (0.2, 0.2), 3: (0.18, 0.12)}
+
+
+def material(sigma_y_mpa: float, h_ratio: float):
+    """Al 6061's moduli and density with yield stress ``sigma_y_mpa`` [MPa] and ``H = h_ratio sigma_y``."""
+    sy = sigma_y_mpa * 1e6
+    return jf.al6061()._replace(sigma_y=sy, H=h_ratio * sy)
+
+
+def surface_pairs(x0, dx, dim):
+    """``(outer, inner, axis, sign)`` arrays of lattice neighbours along a lateral axis: ``outer`` has no lattice
+    neighbour further out along ``sign * axis``; ``inner`` is one spacing inwards from it."""
+    ijk = np.rint((x0 - x0.min(0)) / dx).astype(int)
+    where = {tuple(c): i for i, c in enumerate(ijk)}
+    rows = []
+    for axis in range(dim - 1):
+        for sign in (1, -1):
+            step = np.zeros(dim, int)
+            step[axis] = sign
+            for a, c in enumerate(ijk):
+                b = where.get(tuple(c - step))
+                if tuple(c + step) not in where and b is not None:
+                    rows.append((a, b, axis, sign))
+    return np.asarray(rows).T
+
+
+def surface_measures(x0, x, eps_p, dx, dim, reduction, exact_ep):
+    """The largest surface gap over the homogeneous spacing and the surface and interior plastic strain over the
+    exact one, on the frame ``x``, ``eps_p`` at height reduction ``reduction`` (module docstring)."""
+    outer, inner, axis, sign = surface_pairs(x0, dx, dim)
+    gap = sign * (x[outer, axis] - x[inner, axis])
+    spacing = dx / (1.0 - reduction) ** (1.0 if dim == 2 else 0.5)
+    lateral = np.linalg.norm(x0[:, : dim - 1] - x0[:, : dim - 1].mean(0), axis=1)
+    interior = lateral < 0.25 * SIZE[dim][0]
+    return {
+        "gap": float(np.max(gap) / spacing),
+        "ep_surface": float(np.mean(eps_p[np.unique(outer)]) / exact_ep),
+        "ep_interior": float(np.mean(eps_p[interior]) / exact_ep),
+    }
+
+
+def run(dim, n, sigma_y_mpa, h_ratio, a) -> dict:
+    width, height = SIZE[dim]
+    dx = width / n
+    mat = material(sigma_y_mpa, h_ratio)
+    s = upsetting_setup(
+        dim=dim,
+        width=width,
+        height=height,
+        dx=dx,
+        material=mat,
+        reduction=a.reduction,
+        speed=a.speed,
+        h_factor=a.h_factor,
+        alpha=a.alpha,
+        save_every=a.save_every,
+        momentum_correction=a.momentum_correction,
+    )
+    config = s.config.replace(gradient_correction=a.gradient_correction)
+    r = jf.simulate(config, s.params, s.state, n_steps=s.n_steps, save_every=s.save_every)
+    tr = r.trajectory
+    axis = dim - 1
+    stroke = -tr.die_offset[:, 1, axis]
+    red = stroke / height
+    force = tr.die_force[:, 1, axis]
+    ref, _ = exact_upsetting_force(mat, dim, s.facts.blank_width_lattice, height, stroke)
+    x0 = np.asarray(s.state.x)
+    frame_t = np.asarray(tr.frames["t"])
+    frame_red = np.interp(frame_t, tr.die_t, red)
+    row = {
+        "dim": dim,
+        "across": n,
+        "dx": dx,
+        "sigma_y_mpa": sigma_y_mpa,
+        "h_ratio": h_ratio,
+        "particles": int(x0.shape[0]),
+        "steps": int(s.n_steps),
+        "wall_s": round(r.wall_time_s, 1),
+        "max_penetration_dx": float(r.state.diag.max_penetration) / dx,
+    }
+    for p in POINTS:
+        sel = np.abs(red - p) <= 0.005
+        k = int(np.argmin(np.abs(frame_red - p)))
+        _, exact_ep = exact_upsetting_force(mat, dim, s.facts.blank_width_lattice, height, frame_red[k] * height)
+        measures = surface_measures(
+            x0,
+            np.asarray(tr.frames["x"][k]),
+            np.asarray(tr.frames["eps_p"][k]),
+            dx,
+            dim,
+            frame_red[k],
+            float(exact_ep),
+        )
+        row[f"{p:.1f}"] = {"err": float(np.mean(force[sel] / ref[sel] - 1.0)), **measures}
+    return row
+
+
+def setting_name(a) -> str:
+    parts = [f"h{a.h_factor:g}", f"a{a.alpha:g}", f"v{a.speed:g}"]
+    parts += ["grad"] if a.gradient_correction else []
+    parts += ["mom"] if a.momentum_correction else []
+    return "-".join(parts)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dim", type=int, choices=(2, 3), required=True)
+    ap.add_argument("--across", type=int, nargs="+", required=True, help="particles across the block or cylinder")
+    ap.add_argument(
+        "--materials",
+        nargs="+",
+        default=["20:0", "20:1", "20:10", "500:0", "500:1", "500:10"],
+        help="materials as sigma_y[MPa]:H/sigma_y",
+    )
+    ap.add_argument("--h-factor", type=float, default=1.5)
+    ap.add_argument("--alpha", type=float, default=0.5)
+    ap.add_argument("--speed", type=float, default=10.0, help="die speed [m/s]")
+    ap.add_argument("--reduction", type=float, default=0.41)
+    ap.add_argument("--save-every", type=int, default=50)
+    ap.add_argument("--gradient-correction", action="store_true")
+    ap.add_argument("--momentum-correction", action="store_true")
+    ap.add_argument("--tag", default="default", help="results file experiments/results/upsetting_matrix/<tag>.json")
+    a = ap.parse_args(argv)
+    materials = [tuple(float(v) for v in m.split(":")) for m in a.materials]
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    out = RESULTS / f"{a.tag}.json"
+    rows = json.loads(out.read_text())["rows"] if out.exists() else []
+    name = setting_name(a)
+    t0 = time.perf_counter()
+    for n in a.across:
+        for sy, hr in materials:
+            row = {"setting": name, **run(a.dim, n, sy, hr, a)}
+            rows = [r for r in rows if (r["setting"], r["dim"], r["across"], r["sigma_y_mpa"], r["h_ratio"])
+                    != (name, a.dim, n, sy, hr)] + [row]
+            record.write_json(out, {"rows": rows})
+            pts = "  ".join(
+                f"{p}: {row[p]['err']:+.4f} gap {row[p]['gap']:.2f} ep {row[p]['ep_surface']:.3f}/"
+                f"{row[p]['ep_interior']:.3f}"
+                for p in (f"{q:.1f}" for q in POINTS)
+            )
+            print(f"{name} {a.dim}D n={n} sy={sy:g} H/sy={hr:g} N={row['particles']} {row['wall_s']} s | {pts}",
+                  flush=True)
+    print(f"total {time.perf_counter() - t0:.0f} s; saved {out}")
+
+
+if __name__ == "__main__":
+    main()
