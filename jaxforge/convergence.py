@@ -151,7 +151,8 @@ def homogeneous_compression(K, G, sigma_y, H, dim: int, log_strain: float, n_sub
     for i in range(n_sub):
         de_ax = eps[i] - eps[i + 1]
         span = 2 * abs(de_ax) + 1e-300
-        de_lat = brentq(lambda d: update(d, de_ax, S, eps_p, e)[2][0], -span, span, xtol=1e-16)
+        args = (de_ax, S, eps_p, e)
+        de_lat = brentq(lambda d, *a: update(d, *a)[2][0], -span, span, args=args, xtol=1e-16)
         S, d_p, sigma, de = update(de_lat, de_ax, S, eps_p, e)
         eps_p, e = eps_p + d_p, e + de
         out["stress"].append(-sigma[2])

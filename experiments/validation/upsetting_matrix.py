@@ -180,16 +180,21 @@ def main(argv=None):
     for n in a.across:
         for sy, hr in materials:
             row = {"setting": name, **run(a.dim, n, sy, hr, a)}
-            rows = [r for r in rows if (r["setting"], r["dim"], r["across"], r["sigma_y_mpa"], r["h_ratio"])
-                    != (name, a.dim, n, sy, hr)] + [row]
+            rows = [
+                r
+                for r in rows
+                if (r["setting"], r["dim"], r["across"], r["sigma_y_mpa"], r["h_ratio"]) != (name, a.dim, n, sy, hr)
+            ] + [row]
             record.write_json(out, {"rows": rows})
             pts = "  ".join(
                 f"{p}: {row[p]['err']:+.4f} gap {row[p]['gap']:.2f} ep {row[p]['ep_surface']:.3f}/"
                 f"{row[p]['ep_interior']:.3f}"
                 for p in (f"{q:.1f}" for q in POINTS)
             )
-            print(f"{name} {a.dim}D n={n} sy={sy:g} H/sy={hr:g} N={row['particles']} {row['wall_s']} s | {pts}",
-                  flush=True)
+            print(
+                f"{name} {a.dim}D n={n} sy={sy:g} H/sy={hr:g} N={row['particles']} {row['wall_s']} s | {pts}",
+                flush=True,
+            )
     print(f"total {time.perf_counter() - t0:.0f} s; saved {out}")
 
 

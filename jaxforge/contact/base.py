@@ -3,7 +3,12 @@ laws, their registries and :func:`die_contact`, which applies them (the laws the
 this package, :mod:`jaxforge.contact`).
 
 A particle's surface lies ``dx/2`` from its centre, so a die pushes on it once its centre is closer than
-``dx/2`` to the die surface, by the penetration ``delta = dx/2 - phi``. The laws are chosen by
+``dx/2`` to the die surface, by the penetration ``delta = dx/2 - phi``. With die ghosts and the corrected
+velocity gradient (``Config.die_ghosts`` and ``Config.gradient_correction``) the images carry the normal load
+and the spring is a backstop from ``dx/4`` (:func:`contact_radius`): at ``dx/2`` it holds the row at a die half
+a spacing away while the lattice beside it compresses (in plane-strain upsetting at 20 % height reduction
+that row then strains 4 % less than the exact solution, the next one 6 % more, and the die force is 2 %
+high). The laws are chosen by
 ``Config.contact`` and ``Config.friction`` (names or objects), each a frozen, hashable dataclass with a
 registered ``name``:
 
@@ -159,7 +164,7 @@ def die_contact(
     reactions, damping, friction, pushing, sticking = [], [], [], [], []
     spring_energy = jnp.zeros_like(mass)
     depth = jnp.full((), -jnp.inf, x.dtype)
-    r0 = 0.5 * params.dx
+    r0 = contact_radius(config, params)
     omega = safe_sqrt(params.contact_stiffness) * c_l / params.dx
     fctx = friction_context(config, params, eps_p, mat)
     extra = () if fctx is None else (fctx,)
@@ -198,6 +203,12 @@ def die_contact(
     return ContactResult(acc, reaction, depth, damping, friction, spring_energy, pushing, sticking)
 
 
+def contact_radius(config, params):
+    """The distance of a particle's centre from a die at which the spring starts to push [m]: ``dx/2``, or
+    ``dx/4`` with die ghosts and the corrected velocity gradient (module docstring)."""
+    return (0.25 if config.die_ghosts and config.gradient_correction else 0.5) * params.dx
+
+
 def normal_forces(config, params, x, v, mass, c_l, dies):
     """Each die's normal force on each particle ``(n_dies, N)`` [N] (for time-step bounds)."""
     omega = safe_sqrt(params.contact_stiffness) * c_l / params.dx
@@ -205,5 +216,5 @@ def normal_forces(config, params, x, v, mass, c_l, dies):
     for k, spec in enumerate(config.dies):
         phi, n = die_surface(spec.shape, x, dies.offset[k])
         vn = jnp.sum((v - dies.velocity[k]) * n, -1)
-        out.append(config.contact.normal_force(0.5 * params.dx - phi, vn, mass, omega, params))
+        out.append(config.contact.normal_force(contact_radius(config, params) - phi, vn, mass, omega, params))
     return jnp.stack(out) if out else jnp.zeros((0, x.shape[0]), x.dtype)
