@@ -4,9 +4,8 @@ upsetting_matrix.py``, README "Upsetting over a material matrix").
 
 The discretisation: die ghosts and density diffusion, the corrected velocity gradient with the die images in
 its moment matrix and the continuity equation from its trace, the corrected stress divergence, ``h = 1.3 dx``
-and no artificial viscosity. Without the gradient correction the particles at the free surface reach 0.75 of
-the interior's plastic strain (measured at 10 across), and the die force falls 3 % below the exact one by 20 %
-reduction at ``H = 10 sigma_y``.
+and no artificial viscosity. With the plain velocity gradient the outermost column reaches only about 0.75 of
+the exact plastic strain at any resolution, and with hardening the die force falls below the exact one.
 """
 
 import functools

@@ -21,11 +21,12 @@ For each run, at 10, 20, 30 and 40 % reduction:
 Settings are given by flags (the scene's ``h_factor`` and ``alpha``; ``--gradient-correction`` and
 ``--momentum-correction`` set the :class:`~jaxforge.model.Config` flags). Each run is appended to
 ``experiments/results/upsetting_matrix/<tag>.json`` as it finishes, so a study can be split across processes
-with different tags::
+with different tags; ``--table`` prints the files' rows as the README's tables::
 
     python experiments/validation/upsetting_matrix.py --dim 2 --across 10 20 --materials 20:10 500:0 --tag x
     python experiments/validation/upsetting_matrix.py --dim 3 --across 6 9 --gradient-correction \\
         --momentum-correction --alpha 0 --tag y
+    python experiments/validation/upsetting_matrix.py --table x y
 """
 
 from __future__ import annotations
@@ -152,10 +153,26 @@ def setting_name(a) -> str:
     return "-".join(parts)
 
 
+def table(rows) -> str:
+    """The rows as a Markdown table: force error, largest surface gap and surface/interior plastic strain at each
+    reduction point."""
+    head = "| setting | dim | across | sigma_y [MPa] | H/sigma_y | " + " | ".join(f"{p:.0%}" for p in POINTS) + " |"
+    lines = [head, "|" + "---|" * (5 + len(POINTS))]
+    for r in sorted(rows, key=lambda r: (r["setting"], r["dim"], r["sigma_y_mpa"], r["h_ratio"], r["across"])):
+        cells = [
+            f"{r[k]['err']:+.2%} / {r[k]['gap']:.2f} / {r[k]['ep_surface']:.2f}:{r[k]['ep_interior']:.2f}"
+            for k in (f"{p:.1f}" for p in POINTS)
+        ]
+        lead = f"| {r['setting']} | {r['dim']} | {r['across']} | {r['sigma_y_mpa']:g} | {r['h_ratio']:g} | "
+        lines.append(lead + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--dim", type=int, choices=(2, 3), required=True)
-    ap.add_argument("--across", type=int, nargs="+", required=True, help="particles across the block or cylinder")
+    ap.add_argument("--table", nargs="+", metavar="TAG", help="print the Markdown table of these result files only")
+    ap.add_argument("--dim", type=int, choices=(2, 3))
+    ap.add_argument("--across", type=int, nargs="+", help="particles across the block or cylinder")
     ap.add_argument(
         "--materials",
         nargs="+",
@@ -171,6 +188,11 @@ def main(argv=None):
     ap.add_argument("--momentum-correction", action="store_true")
     ap.add_argument("--tag", default="default", help="results file experiments/results/upsetting_matrix/<tag>.json")
     a = ap.parse_args(argv)
+    if a.table:
+        print(table([r for t in a.table for r in json.loads((RESULTS / f"{t}.json").read_text())["rows"]]))
+        return
+    if a.dim is None or not a.across:
+        ap.error("--dim and --across are required unless --table is given")
     materials = [tuple(float(v) for v in m.split(":")) for m in a.materials]
     RESULTS.mkdir(parents=True, exist_ok=True)
     out = RESULTS / f"{a.tag}.json"

@@ -6,9 +6,8 @@ A particle's surface lies ``dx/2`` from its centre, so a die pushes on it once i
 ``dx/2`` to the die surface, by the penetration ``delta = dx/2 - phi``. With die ghosts and the corrected
 velocity gradient (``Config.die_ghosts`` and ``Config.gradient_correction``) the images carry the normal load
 and the spring is a backstop from ``dx/4`` (:func:`contact_radius`): at ``dx/2`` it holds the row at a die half
-a spacing away while the lattice beside it compresses (in plane-strain upsetting at 20 % height reduction
-that row then strains 4 % less than the exact solution, the next one 6 % more, and the die force is 2 %
-high). The laws are chosen by
+a spacing away while the lattice beside it compresses, so that row strains less than the rest, the next
+one more, and the die force is high. The laws are chosen by
 ``Config.contact`` and ``Config.friction`` (names or objects), each a frozen, hashable dataclass with a
 registered ``name``:
 
