@@ -68,7 +68,9 @@ def impression_setup(size: str, model: str = "paper", **overrides) -> Setup:
 
 def model_setting():
     """The ``model`` field of an impression-die script's settings: a key of :data:`MODELS`."""
-    return setting("paper", "forging model of optim.common.MODELS ('hot': the smooth hot-forging laws)", choices=tuple(MODELS))
+    return setting(
+        "paper", "forging model of optim.common.MODELS ('hot': the smooth hot-forging laws)", choices=tuple(MODELS)
+    )
 
 
 def setting(default, help: str, **argparse_kw):
