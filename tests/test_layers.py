@@ -12,9 +12,9 @@ PACKAGE = Path(__file__).resolve().parent.parent / "jaxforge"
 
 # Lowest first. A module belongs to the first layer one of whose names is its dotted name or a prefix of it.
 LAYERS = (
-    ("safe", "errors", "kernels", "lattice", "registry", "convergence", "jaxmd"),
+    ("safe", "errors", "kernels", "lattice", "registry", "convergence", "jaxmd", "estimate"),
     ("geometry", "physics", "contact", "motions", "materials"),
-    ("boundary", "terms"),
+    ("boundary", "terms", "die_mesh"),
     ("model",),
     ("energy",),
     ("solver",),
@@ -64,13 +64,13 @@ def test_the_check_sees_an_upward_import(tmp_path):
 
 
 def test_jaxforge_loads_only_the_jax_md_modules_it_uses():
-    """``import jaxforge`` takes jax-md's neighbour lists without the package's other models (seconds of import),
-    and a later ``import jax_md`` is still the whole package, sharing the same modules."""
+    """The solver takes jax-md's neighbour lists without the package's other models (seconds of import), and a
+    later ``import jax_md`` is still the whole package, sharing the same modules."""
     import subprocess
     import sys
 
     code = (
-        "import sys, jaxforge\n"
+        "import sys, jaxforge.solver, jaxforge.jaxmd\n"
         "assert 'jax_md.partition' in sys.modules and 'jax_md.rigid_body' not in sys.modules\n"
         "import jax_md\n"
         "assert jax_md.partition is jaxforge.jaxmd.partition and hasattr(jax_md, 'rigid_body')\n"

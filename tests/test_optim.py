@@ -153,8 +153,12 @@ def test_schedule_blank_and_friction_gradients_match_finite_differences(press):
     names = ["peak force", "press work", "closure shortfall", "least gap", "fill fraction", "flash mass fraction"]
     problem = Problem(space, objectives.impression_outcomes(space))
     z = problem.z({"force_knots": [3e5, 6e5, 5e5], "blank_width": 0.64, "blank_height": 0.41, "friction": 0.2})
-    jac = np.asarray(problem.jacobian(z))
-    assert_gradients_match(jac, central_differences(problem, z), space.labels(), names)
+    jac, fd = np.asarray(problem.jacobian(z)), central_differences(problem, z)
+    # No metal has reached the flash lands in this short run: the smooth flash has no tail, so it and both of
+    # its derivatives are exactly zero.
+    assert float(np.asarray(problem.value(z))[-1]) == 0.0
+    assert np.all(jac[-1] == 0.0) and np.all(fd[-1] == 0.0)
+    assert_gradients_match(jac[:-1], fd[:-1], space.labels(), names[:-1])
 
 
 # --- errors -------------------------------------------------------------------------------------------------

@@ -49,7 +49,8 @@ AL6061_DENSITY = 2700.0
 
 
 def test_every_scene_is_covered():
-    assert set(SMALL) == {sc.name for sc in list_scenes()}
+    # The package's own scenes (another test file in the same worker may register one of its own).
+    assert set(SMALL) == {sc.name for sc in list_scenes() if sc.build.__module__.startswith("jaxforge.")}
 
 
 def scenes(dim: int) -> list[str]:

@@ -41,10 +41,13 @@ def _wait(fn, *args):
     """``fn(*args)`` computed in a worker thread; the caller waits in slices of 0.1 s, so that a
     ``KeyboardInterrupt`` is raised in it within that time."""
     box = {}
+    # jax.enable_x64 is a thread-local setting: the worker runs under the caller's.
+    x64 = bool(jax.config.jax_enable_x64)
 
     def work():
         try:
-            box["out"] = jax.block_until_ready(fn(*args))
+            with jax.enable_x64(x64):
+                box["out"] = jax.block_until_ready(fn(*args))
         except BaseException as e:  # handed to the caller below
             box["error"] = e
 
