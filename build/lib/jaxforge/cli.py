@@ -1,0 +1,402 @@
+"""The ``jaxforge`` command line.
+
+``jaxforge run SCENE [--set KEY=VALUE ...] [--out DIR] [--resume]`` runs a built-in scene with a progress
+bar and writes into ``DIR`` (default ``runs/SCENE``): ``result.h5`` (written as the run goes, layout in
+:mod:`jaxforge.io`), ``result.xmf`` (opens the particles over time in ParaView), ``summary.json`` (the
+outcomes of :func:`jaxforge.outcomes.summarize`) and the pictures ``plastic_strain.png``, ``strata.png`` and
+``die_position.png``. ``--resume`` continues an interrupted run in ``DIR`` to the result it would have had
+uninterrupted. ``jaxforge scenes`` lists the scenes with their parameters.
+
+Values of ``--set`` are read by the parameter's type: numbers (optionally followed by the parameter's own
+unit or a common one converted to it, e.g. ``width=0.56m``, ``dx=10mm``, ``force=400kN``), booleans
+(``true``/``false``, ``yes``/``no``, ``1``/``0``, any case), or text (:mod:`jaxforge.overrides`). Every value
+is checked, and the scene built, before anything compiles; a bad one is reported in one line with exit
+status 2. The scene catalogue answers ``--help``, ``scenes`` and the input errors without importing jax.
+
+Before a run starts its size and cost are estimated (:mod:`jaxforge.estimate`) and printed; a run that
+cannot fit in the machine's memory is refused before its particles are allocated, and one that plans very
+many steps or hours is announced with a warning.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from jaxforge import estimate, overrides
+from jaxforge.scenes import describe, describe_all, resolve
+
+EXIT_USAGE = 2
+EXIT_FAILED = 1
+EXIT_INTERRUPTED = 130
+DEFAULT_CHUNK_SAVES = 10
+SUMMARY_NAME = "summary.json"
+
+
+class UsageError(ValueError):
+    """A command-line input that cannot be used; reported in one line with exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors in one line, like every other input error."""
+
+    def error(self, message):
+        raise UsageError(f"{message} (see: {self.prog} --help)")
+
+
+def parse_value(scene: str, key: str, text: str):
+    """The value of ``--set key=text`` for ``scene``, read by the type of the parameter's default
+    (:mod:`jaxforge.overrides`).
+
+    Unknown keys are returned as text, for :func:`jaxforge.scenes.resolve` to reject with the known ones.
+    """
+    return parse_sets(scene, [f"{key}={text}"])[key]
+
+
+def parse_sets(scene: str, items: list[str]) -> dict:
+    """``--set`` items ``KEY=VALUE`` as a dict of values (see :func:`parse_value`)."""
+    try:
+        return overrides.parse_scene_sets(scene, items)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+
+
+def _count(flag: str):
+    def read(text: str) -> int:
+        try:
+            value = overrides.parse_number(text, flag)
+        except ValueError:
+            value = None
+        if not isinstance(value, int) or value <= 0:
+            raise argparse.ArgumentTypeError(f"must be a positive whole number, got {overrides.shown(text)}")
+        return value
+
+    return read
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="jaxforge", description="SPH simulation of metal forging.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    run = sub.add_parser("run", help="run a scene and write its result files")
+    run.add_argument("scene", help="scene name (see `jaxforge scenes`)")
+    run.add_argument(
+        "--set",
+        dest="sets",
+        metavar="KEY=VALUE",
+        nargs="+",
+        action="extend",
+        default=[],
+        help="scene parameter values, in the parameter's unit or a common one (10mm, 400kN, 20MPa, 5ms, 20degC)",
+    )
+    run.add_argument("--out", help="output folder (default runs/SCENE)")
+    run.add_argument("--resume", action="store_true", help="continue the interrupted run in --out")
+    run.add_argument("--overwrite", action="store_true", help="replace an earlier run's result in --out")
+    run.add_argument(
+        "--steps", type=_count("--steps"), help="number of steps instead of the scene's (a multiple of save_every)"
+    )
+    run.add_argument(
+        "--chunk-saves",
+        type=_count("--chunk-saves"),
+        help=f"frames written to disk at a time (default {DEFAULT_CHUNK_SAVES})",
+    )
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.set_defaults(func=_run)
+    scenes = sub.add_parser("scenes", help="list the scenes with their parameters")
+    scenes.add_argument("name", nargs="?", help="show only this scene")
+    scenes.set_defaults(func=_scenes)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``jaxforge`` console script; returns the exit status."""
+    started = time.perf_counter()
+    try:
+        args = _build_parser().parse_args(argv)
+        args.started = started
+        return args.func(args)
+    except UsageError as e:
+        print(f"jaxforge: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        # Before the run's loop (which reports what it kept): nothing to keep yet.
+        print("jaxforge: interrupted before the run started", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _scenes(args) -> int:
+    try:
+        scenes = [describe(args.name)] if args.name else describe_all()
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    for sc in scenes:
+        print(f"{sc.name}: {sc.help}")
+        rows = []
+        for name, p in sc.parameters.items():
+            rng = "" if p.lo is None and p.hi is None else f"[{p.lo}, {p.hi}]"
+            rows.append((name, repr(p.default), p.unit, rng, p.help))
+        widths = [
+            max([len(h)] + [len(r[i]) for r in rows]) for i, h in enumerate(("parameter", "default", "unit", "range"))
+        ]
+        for r in [("parameter", "default", "unit", "range", "meaning")] + rows:
+            print("  " + "  ".join(c.ljust(w) for c, w in zip(r[:4], widths)) + "  " + r[4])
+        print()
+    print("Values may carry a unit: " + "; ".join(f"{u}: {', '.join(a)}" for u, a in overrides.UNITS.items()))
+    return 0
+
+
+def _out_dir(args) -> Path:
+    """The output folder, checked for being usable before anything is built (nothing is created here)."""
+    if args.out is None:
+        return Path("runs") / args.scene
+    if not args.out.strip():
+        raise UsageError("--out is empty; give the folder to write into, e.g. --out runs/my-run")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {args.out}: is a file, not a folder")
+    probe = out
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise UsageError(f"--out {args.out}: {probe} is a file, not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise UsageError(f"--out {args.out}: cannot write in {probe} (permission denied)")
+    return out
+
+
+def _too_large(e: estimate.TooLarge, scene: str, values: dict) -> UsageError:
+    hint = ""
+    if "dx" in values:
+        # The particle count goes as dx^-dim: the spacing at which the run would fit.
+        fits = (e.have_bytes - estimate.BASE_BYTES) / estimate.PARTICLE_BYTES[e.dim]
+        if fits > 0:
+            hint = f"; use dx of at least {values['dx'] * (e.n_particles / fits) ** (1 / e.dim):.3g} m"
+    return UsageError(f"scene {scene!r} is too large for this machine: {e}{hint}")
+
+
+def _prepare(args):
+    """Everything checked before anything compiles: ``(setup, values, n_steps, chunk_saves, h5 path, estimate)``."""
+    try:
+        describe(args.scene)
+        sets = parse_sets(args.scene, args.sets)
+        out = _out_dir(args)
+        values = resolve(args.scene, sets)
+        from jaxforge import io
+        from jaxforge.scenes import get_scene
+        from jaxforge.solver import frame_fields, validate
+
+        h5_path = out / io.RESULT_NAME
+        if args.resume:
+            if not h5_path.exists():
+                raise UsageError(f"--resume: no run to continue, {h5_path} does not exist")
+            try:
+                info = io.read_info(h5_path)
+            except (OSError, ValueError) as e:
+                raise UsageError(f"--resume: cannot read {h5_path}: {e}") from None
+            if info.scene != args.scene:
+                raise UsageError(f"--resume: {h5_path} is a run of scene {info.scene!r}, not {args.scene!r}")
+            values = resolve(args.scene, info.values)
+            changed = {k: v for k, v in resolve(args.scene, sets).items() if k in sets and v != values[k]}
+            if changed:
+                raise UsageError(
+                    "--resume continues the run as it was started; it cannot change "
+                    + ", ".join(f"{k} (run has {values[k]!r}, given {v!r})" for k, v in changed.items())
+                )
+            for flag, given, stored in (
+                ("--steps", args.steps, info.n_steps),
+                ("--chunk-saves", args.chunk_saves, info.chunk_saves),
+            ):
+                if given is not None and given != stored:
+                    raise UsageError(f"--resume: {flag} {given} differs from the run's {stored}")
+            n_steps, chunk_saves = info.n_steps, info.chunk_saves
+        else:
+            if h5_path.exists() and not args.overwrite:
+                raise UsageError(f"{h5_path} exists; pass --resume to continue that run or --overwrite to replace it")
+            n_steps = args.steps
+            chunk_saves = DEFAULT_CHUNK_SAVES if args.chunk_saves is None else args.chunk_saves
+        try:
+            setup = get_scene(args.scene).build(**values)
+        except estimate.TooLarge as e:
+            raise _too_large(e, args.scene, values) from None
+        n_steps = setup.n_steps if n_steps is None else n_steps
+        if n_steps % setup.save_every:
+            raise UsageError(f"--steps {n_steps} must be a multiple of the scene's save_every={setup.save_every}")
+        import functools
+
+        import jax
+
+        n, dim = setup.state.x.shape
+        fields = jax.eval_shape(functools.partial(frame_fields, setup.config), setup.params, setup.state)
+        frame_bytes = sum(a.size * a.dtype.itemsize for a in jax.tree_util.tree_leaves(fields))
+        dies = setup.state.dies.offset
+        step_bytes = (1 + 3 * dies.size) * dies.dtype.itemsize
+        est = estimate.estimate(n, dim, n_steps, n_steps // setup.save_every, frame_bytes, step_bytes)
+        have = estimate.available_memory()
+        if est.memory_bytes > have:
+            raise _too_large(estimate.TooLarge(n, dim, est.memory_bytes, have), args.scene, values)
+        if not args.resume:
+            validate(setup.config, setup.params, setup.state)
+    except UsageError:
+        raise
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    return setup, values, n_steps, chunk_saves, h5_path, est
+
+
+class _Progress:
+    """The progress bar: 'compiling' until the first call returns, then steps with the rate measured since."""
+
+    def __init__(self, scene: str, total: int, initial: int, enabled: bool):
+        self.scene, self.total, self.initial, self.enabled, self.bar = scene, total, initial, enabled, None
+        if enabled:
+            print(f"{scene}: compiling...", file=sys.stderr, flush=True)
+
+    def __call__(self, steps: int) -> None:
+        if not self.enabled:
+            return
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=self.total, initial=self.initial + steps, unit="step", desc=self.scene)
+        else:
+            self.bar.update(self.initial + steps - self.bar.n)
+
+    def note(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.set_postfix_str(text)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _announce(scene: str, est: estimate.Estimate, remaining: int) -> None:
+    left = est.seconds * remaining / est.n_steps
+    print(
+        f"{scene}: {est.n_particles:,} particles ({est.dim}D), {est.n_steps:,} steps in {est.n_frames:,} frames; "
+        f"estimated {estimate.duration(left)} after compiling"
+        + (f" for the {remaining:,} steps left" if remaining != est.n_steps else "")
+        + f", {estimate.gigabytes(est.memory_bytes)} of memory",
+        flush=True,
+    )
+    if remaining >= estimate.MANY_STEPS or left >= estimate.LONG_S:
+        print(
+            f"jaxforge: warning: this run plans {remaining:,} steps, about {estimate.duration(left)} on this "
+            "machine; Ctrl-C stops it keeping what is done, --resume continues it",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
+def _run(args) -> int:
+    setup, values, n_steps, chunk_saves, h5_path, est = _prepare(args)
+    from jaxforge import io, outcomes, plots
+    from jaxforge.errors import SimulationError
+    from jaxforge.solver import simulate
+
+    out = h5_path.parent
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        if args.resume:
+            rf = io.ResultFile.resume(h5_path)
+        else:
+            # An earlier run's summary and pictures must not sit beside a new run that may stop early.
+            for name in (SUMMARY_NAME, io.XDMF_NAME, *plots.PICTURES):
+                (out / name).unlink(missing_ok=True)
+            units = {k: p.unit for k, p in describe(args.scene).parameters.items()}
+            rf = io.ResultFile.create(
+                h5_path,
+                scene=args.scene,
+                values=values,
+                units=units,
+                setup=setup,
+                n_steps=n_steps,
+                chunk_saves=chunk_saves,
+            )
+    except OSError as e:
+        raise UsageError(f"cannot write {h5_path}: {e.strerror or e}") from None
+    except ValueError as e:
+        raise UsageError(f"--resume: cannot continue from {h5_path}: {e}") from None
+    if args.resume:
+        try:
+            restart = rf.restart(setup)
+        except ValueError as e:
+            rf.close()
+            raise UsageError(f"--resume: cannot continue from {h5_path}: {e}") from None
+    with rf:
+        info = rf.info()
+        remaining = n_steps - info.steps_done
+        _announce(args.scene, est, remaining)
+        if remaining > 0:
+            state, nbrs = restart if args.resume else (setup.state, None)
+            wall0, t0 = float(rf.h5.attrs["wall_time_s"]), time.perf_counter()
+            progress = _Progress(args.scene, n_steps, info.steps_done, not args.no_progress)
+
+            def on_chunk(state, traj, nbrs):
+                rf.append(state, traj, nbrs, wall0 + time.perf_counter() - t0)
+                progress.note(f"t={float(traj.frames['t'][-1]):.4g} s")
+
+            step_s = estimate.step_seconds(est.n_particles, est.dim)
+            try:
+                result = simulate(
+                    setup.config,
+                    setup.params,
+                    state,
+                    n_steps=remaining,
+                    save_every=setup.save_every,
+                    chunk_saves=chunk_saves,
+                    on_chunk=on_chunk,
+                    neighbors=nbrs,
+                    restart=nbrs is not None,
+                    chunk_neighbors=True,
+                    call_steps=estimate.call_steps(setup.save_every, step_s),
+                    on_progress=progress,
+                    keep_trajectory=False,
+                )
+            except KeyboardInterrupt:
+                progress.close()
+                done = rf.info()
+                print(
+                    f"jaxforge: interrupted; {done.n_frames} frames ({done.steps_done} of {n_steps} steps) kept in "
+                    f"{h5_path}; continue with: jaxforge run {args.scene} --out {out} --resume",
+                    file=sys.stderr,
+                )
+                return EXIT_INTERRUPTED
+            except SimulationError as e:
+                progress.close()
+                print(f"jaxforge: the simulation failed: {e}; frames so far are in {h5_path}", file=sys.stderr)
+                return EXIT_FAILED
+            progress.close()
+            rf.add_reallocations(result.n_reallocations)
+        run = io.read_result(rf.h5, setup)
+        summary = io.json_ready(outcomes.summarize(setup, run))
+        rf.finish(summary)
+        io.write_xdmf(rf.h5)
+    (out / SUMMARY_NAME).write_text(json.dumps({"scene": args.scene, "parameters": values, **summary}, indent=2))
+    pictures = plots.write_pictures(out, h5_path, setup, run.trajectory, args.scene)
+    print(
+        f"{args.scene}: {n_steps} steps, {summary['n_particles']} particles; this command took "
+        f"{time.perf_counter() - args.started:.1f} s of wall time (the run's own, over all its sessions: "
+        f"{summary['wall_time_s']:.1f} s)"
+    )
+    for key in (
+        "closed",
+        "closure_time_s",
+        "fill_fraction",
+        "flash_mass_fraction",
+        "peak_working_force_N",
+        "impact_force_N",
+        "max_plastic_strain",
+        "lap_particle_count",
+    ):
+        if key in summary:
+            print(f"  {key}: {summary[key]}")
+    print(f"wrote {h5_path}, {out / io.XDMF_NAME}, {out / SUMMARY_NAME}, " + ", ".join(p.name for p in pictures))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

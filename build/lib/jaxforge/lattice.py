@@ -1,0 +1,55 @@
+"""Particle lattices for blanks: blocks, cylinders and rings on a square/cubic lattice of spacing ``dx``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from jaxforge import estimate
+
+
+def block(lo, hi, dx: float) -> np.ndarray:
+    """Particle centres filling the box ``[lo, hi]`` (2D or 3D), half a spacing in from each face.
+
+    Raises :class:`jaxforge.estimate.TooLarge` before allocating a lattice that a run could not hold in
+    this machine's memory."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    if lo.shape != hi.shape or lo.ndim != 1 or lo.size not in (2, 3):
+        raise ValueError(f"block corners must be 2D or 3D points, got {lo}, {hi}")
+    if dx <= 0 or not np.isfinite(dx):
+        raise ValueError(f"particle spacing dx={dx} must be finite and > 0")
+    sizes = np.rint((hi - lo) / dx)
+    if np.any(sizes < 1):
+        thin = float(np.min(hi - lo))
+        raise ValueError(f"a part {thin:.4g} m thick is thinner than the particle spacing dx={dx:.4g} m")
+    estimate.check_particles(float(np.prod(sizes)), lo.size)
+    counts = sizes.astype(int)
+    axes = [lo[i] + dx * (np.arange(counts[i]) + 0.5) for i in range(lo.size)]
+    grid = np.meshgrid(*axes, indexing="ij")
+    return np.stack([g.ravel() for g in grid], -1)
+
+
+def cylinder(center, radius: float, length: float, dx: float, axis: int = 2) -> np.ndarray:
+    """Particle centres of a solid 3D cylinder on a cubic lattice (cells whose centre is inside)."""
+    center = np.asarray(center, float)
+    lo = center - np.array([radius, radius, radius])
+    hi = center + np.array([radius, radius, radius])
+    lo[axis], hi[axis] = center[axis] - 0.5 * length, center[axis] + 0.5 * length
+    pts = block(lo, hi, dx)
+    q = pts - center
+    q[:, axis] = 0.0
+    return pts[np.sum(q * q, -1) <= radius**2]
+
+
+def ring(center, r_in: float, r_out: float, dx: float) -> np.ndarray:
+    """Particle centres of a 2D annulus on a square lattice."""
+    center = np.asarray(center, float)
+    pts = block(center - r_out, center + r_out, dx)
+    r = np.linalg.norm(pts - center, axis=-1)
+    return pts[(r >= r_in) & (r <= r_out)]
+
+
+def strata(coord, lo: float, span: float, n: int) -> np.ndarray:
+    """Labels ``0 .. n-1`` of ``n`` equal layers of the coordinates ``coord`` over ``[lo, lo + span]``: a point on
+    a boundary between layers joins the upper one, and values beyond either end the first or last layer."""
+    c = np.asarray(coord, float)
+    return np.clip(np.floor((c - lo) / max(span, 1e-30) * n), 0, n - 1).astype(np.int32)

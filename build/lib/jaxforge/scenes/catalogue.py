@@ -1,0 +1,78 @@
+"""The built-in scenes' names, help and parameters, read without importing the scenes (and with them jax).
+
+``catalogue.json`` beside this module is written from the registered scenes by
+``python -m jaxforge.scenes.catalogue`` and holds a digest of the scene modules' sources. :func:`load` gives
+``None`` when the sources no longer match it, and the callers then import the scenes, so an edited scene is
+never described from a stale catalogue (only more slowly until the file is written again).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+from pathlib import Path
+
+from jaxforge import scenes
+
+PATH = Path(__file__).with_name("catalogue.json")
+
+
+def digest() -> str:
+    """SHA-256 of the built-in scene modules' sources."""
+    h = hashlib.sha256()
+    for mod in scenes._BUILTIN:
+        h.update(mod.encode() + b"\0" + (PATH.parent / f"{mod}.py").read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _build(name: str, **values):
+    return scenes.get_scene(name).build(**values)
+
+
+def _scene(name: str, entry: dict) -> scenes.Scene:
+    params = {k: scenes.Parameter(**p) for k, p in entry["parameters"].items()}
+    return scenes.Scene(name, entry["help"], functools.partial(_build, name), params)
+
+
+@functools.lru_cache(maxsize=1)
+def _read() -> dict | None:
+    try:
+        data = json.loads(PATH.read_text())
+    except (OSError, ValueError):
+        return None
+    if data.get("digest") != digest():
+        return None
+    return {name: _scene(name, entry) for name, entry in data["scenes"].items()}
+
+
+def load() -> dict[str, scenes.Scene] | None:
+    """The built-in scenes by name, from ``catalogue.json``; ``None`` when it is missing or stale."""
+    return _read()
+
+
+def entries() -> dict:
+    """The catalogue's contents from the registered built-in scenes (imports them)."""
+    scenes._load_builtin()
+    out = {}
+    for sc in scenes.list_scenes():
+        if sc.build.__module__.startswith("jaxforge.scenes."):
+            out[sc.name] = {
+                "help": sc.help,
+                "parameters": {
+                    k: {"default": p.default, "unit": p.unit, "help": p.help, "lo": p.lo, "hi": p.hi}
+                    for k, p in sc.parameters.items()
+                },
+            }
+    return {"digest": digest(), "scenes": out}
+
+
+def write() -> Path:
+    """Write ``catalogue.json`` from the registered built-in scenes."""
+    PATH.write_text(json.dumps(entries(), indent=1) + "\n")
+    _read.cache_clear()
+    return PATH
+
+
+if __name__ == "__main__":
+    print(f"wrote {write()}")

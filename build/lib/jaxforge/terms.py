@@ -1,0 +1,173 @@
+"""SPH terms added to the right-hand side, chosen by ``Config.terms`` (names or objects, in the order they add).
+
+Two kinds, each a frozen, hashable dataclass with a registered ``name``:
+
+* :class:`PairForce`, a term in the momentum equation's pair sum, ``dv_a/dt += sum_b m_b F_ab``, evaluated in
+  the same pass over neighbour slots as the stress divergence (:func:`jaxforge.physics.momentum_sum`):
+
+  - ``particle_data(ctx)`` -> ``(table, shared)``: the per-particle ``(N,)`` arrays the term reads at each
+    end of a pair (a dict; vectors and matrices as lists of component arrays) and the traced scalars
+    common to all pairs, from the step's :class:`Context`;
+  - ``pair(a, b, rij, r, w, valid, s, h)``: what the term computes once per pair from the two particles'
+    ``table`` entries, the separation ``r_ab`` per component, the distance, the kernel value ``W`` (only
+    when ``needs_w``), the padding mask and ``shared``;
+  - ``add(t, i, pd, g, a, b)``: component ``i`` of the pair's bracket with the term added, ``g`` being
+    ``grad_a W_ab`` per component;
+  - ``acceleration(p, ctx)``: the term's acceleration on whole ``(N, K)`` pair arrays
+    (:class:`jaxforge.physics.Pairs`), for the energy budget, which books its work in ``energy_field``.
+
+* :class:`DensityRate`, a term added to the continuity equation: ``drho(p, ctx)`` ``(N,)``.
+
+A switched-off term is simply not in ``Config.terms``: none of its work is traced. A new term is one class in
+one file, registered with :func:`register_term`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar, NamedTuple
+
+import jax.numpy as jnp
+
+from jaxforge import physics
+from jaxforge.boundary import density_diffusion
+from jaxforge.materials import pressure, sound_speed
+from jaxforge.registry import registry
+
+
+class Context(NamedTuple):
+    """What a term may read at the start of a step: ``config``, ``params``, ``state``, the material columns
+    ``mat`` (one row per particle), the ``kernel`` and the total stress ``sigma`` ``(N, dim, dim)``."""
+
+    config: Any
+    params: Any
+    state: Any
+    mat: Any
+    kernel: Any
+    sigma: Any
+
+
+@dataclass(frozen=True)
+class Term:
+    """Base of the SPH terms."""
+
+    name: ClassVar[str] = ""
+    energy_field: ClassVar[str | None] = None
+
+
+TERMS, register_term, get_term = registry("term", Term)
+
+
+@dataclass(frozen=True)
+class PairForce(Term):
+    """Base of the momentum-equation pair terms (see the module docstring)."""
+
+    needs_w: ClassVar[bool] = False
+
+    def particle_data(self, ctx: Context) -> tuple[dict, dict]:
+        raise NotImplementedError
+
+    def pair(self, a, b, rij, r, w, valid, s, h):
+        raise NotImplementedError
+
+    def add(self, t, i, pd, g, a, b):
+        raise NotImplementedError
+
+    def acceleration(self, p, ctx: Context):
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class DensityRate(Term):
+    """Base of the continuity-equation terms."""
+
+    def drho(self, p, ctx: Context):
+        raise NotImplementedError
+
+
+@register_term
+@dataclass(frozen=True)
+class ArtificialViscosity(PairForce):
+    """Monaghan's artificial viscosity ``-Pi_ab grad_a W_ab`` between approaching particles, coefficients
+    ``Params.alpha`` and ``Params.beta``, sound speeds ``c0``. It also acts between particles and die images."""
+
+    name: ClassVar[str] = "artificial_viscosity"
+    energy_field: ClassVar[str] = "energy_viscous"
+
+    def arrays(self, ctx: Context):
+        """``(v, c, alpha, beta)``: the velocities, sound speeds and coefficients the viscosity reads."""
+        return ctx.state.v, sound_speed(ctx.mat.K, ctx.mat.rho0), ctx.params.alpha, ctx.params.beta
+
+    def particle_data(self, ctx: Context):
+        v, c, alpha, beta = self.arrays(ctx)
+        return {"v": physics._columns(v), "c": c, "rho": ctx.state.rho}, {"alpha": alpha, "beta": beta}
+
+    def pair(self, a, b, rij, r, w, valid, s, h):
+        dv = [v_b - v_a for v_b, v_a in zip(b["v"], a["v"])]
+        return physics._viscosity_term(dv, rij, r, a["c"], b["c"], a["rho"], b["rho"], valid, h, s["alpha"], s["beta"])
+
+    def add(self, t, i, pi, g, a, b):
+        return t - pi * g[i]
+
+    def acceleration(self, p, ctx: Context):
+        v, c, alpha, beta = self.arrays(ctx)
+        pi = physics.artificial_viscosity(p, v, ctx.state.rho, c, ctx.params.h, alpha, beta)
+        return physics.momentum(p, ctx.state.mass, ctx.state.rho, jnp.zeros_like(ctx.state.S), pi)
+
+
+@register_term
+@dataclass(frozen=True)
+class ArtificialStress(PairForce):
+    """Gray et al. (2001) artificial stress ``f_ab^n (R_a + R_b) . grad_a W_ab`` against the tensile
+    instability, ``f_ab = W_ab / W(dx)``, coefficient ``Params.art_eps`` and exponent ``Params.art_n``."""
+
+    name: ClassVar[str] = "artificial_stress"
+    energy_field: ClassVar[str] = "energy_artificial_stress"
+    needs_w: ClassVar[bool] = True
+
+    def _R(self, ctx: Context):
+        return physics.artificial_stress(ctx.sigma, ctx.state.rho, ctx.params.art_eps)
+
+    def particle_data(self, ctx: Context):
+        w_dx = ctx.kernel.w(ctx.params.dx, ctx.params.h, ctx.config.dim)
+        return {"R": physics._entries(self._R(ctx))}, {"w_dx": w_dx, "art_n": ctx.params.art_n}
+
+    def pair(self, a, b, rij, r, w, valid, s, h):
+        return (w / s["w_dx"]) ** s["art_n"]
+
+    def add(self, t, i, fn, g, a, b):
+        dim = len(g)
+        return t + fn * sum((a["R"][i][k] + b["R"][i][k]) * g[k] for k in range(dim))
+
+    def acceleration(self, p, ctx: Context):
+        sigma = physics.stress(ctx.state.S, pressure(ctx.state.rho, ctx.mat.K, ctx.mat.rho0))
+        R = physics.artificial_stress(sigma, ctx.state.rho, ctx.params.art_eps)
+        fn = (p.w / ctx.kernel.w(ctx.params.dx, ctx.params.h, ctx.config.dim)) ** ctx.params.art_n
+        return physics.momentum(p, ctx.state.mass, ctx.state.rho, jnp.zeros_like(ctx.state.S), None, R, fn)
+
+
+@register_term
+@dataclass(frozen=True)
+class DensityDiffusion(DensityRate):
+    """Molteni-Colagrossi density diffusion of strength ``Params.delta`` against the continuity equation's
+    checkerboard mode (:func:`jaxforge.boundary.density_diffusion`); it does no mechanical work."""
+
+    name: ClassVar[str] = "density_diffusion"
+
+    def drho(self, p, ctx: Context):
+        s = ctx.state
+        return density_diffusion(p, s.mass, s.rho, sound_speed(ctx.mat.K, ctx.mat.rho0), ctx.params.h, ctx.params.delta)
+
+
+__all__ = [
+    "TERMS",
+    "register_term",
+    "get_term",
+    "Context",
+    "Term",
+    "PairForce",
+    "DensityRate",
+    "ArtificialViscosity",
+    "ArtificialStress",
+    "DensityDiffusion",
+]
