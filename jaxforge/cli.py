@@ -23,7 +23,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -177,6 +179,23 @@ def _too_large(e: estimate.TooLarge, scene: str, values: dict) -> UsageError:
     return UsageError(f"scene {scene!r} is too large for this machine: {e}{hint}")
 
 
+def _import_jax() -> None:
+    """``import jax`` and start its backend with Ctrl-C held back until both are done: an interrupt during
+    them is otherwise swallowed and the run goes on (jax 0.10; seen from ``experiments/perf/first_word.py``)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    held = []
+    previous = signal.signal(signal.SIGINT, lambda *_: held.append(True))
+    try:
+        import jax
+
+        jax.devices()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if held:
+        raise KeyboardInterrupt
+
+
 def _prepare(args):
     """Everything checked before anything compiles: ``(setup, values, n_steps, chunk_saves, h5 path, estimate)``."""
     try:
@@ -184,6 +203,7 @@ def _prepare(args):
         sets = parse_sets(args.scene, args.sets)
         out = _out_dir(args)
         values = resolve(args.scene, sets)
+        _import_jax()
         from jaxforge import io
         from jaxforge.scenes import get_scene
         from jaxforge.solver import frame_fields, validate
@@ -398,5 +418,17 @@ def _run(args) -> int:
     return 0
 
 
+def console() -> None:
+    """The ``jaxforge`` console script: :func:`main`'s status as the process's exit status. After Ctrl-C the
+    result file is already closed with every finished frame, so the process ends at once (``os._exit``)
+    instead of waiting in the interpreter's shutdown for the compiled call still running in its worker."""
+    status = main()
+    if status == EXIT_INTERRUPTED:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

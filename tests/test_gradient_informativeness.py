@@ -1,4 +1,4 @@
-"""The harness of ``experiments/optim/gradient_informativeness.py`` (issue 12's measure).
+"""The harness of ``experiments/optim/gradient_informativeness.py``: the informative-gradients measure.
 
 Its arithmetic on functions whose answer is known: a polynomial, whose exact Jacobian agrees with its central
 differences (fraction 1, no zeros); a staircase, whose reverse-mode derivative is zero where the differences

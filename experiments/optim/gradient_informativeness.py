@@ -1,4 +1,4 @@
-"""How informative the reverse-mode gradients are over a process box: issue 12's measure.
+"""How informative the reverse-mode gradients are over a process box.
 
 At ``--points`` points of a stated process box (a Latin hypercube of the normalised coordinates, fixed
 ``--seed``, drawn in ``[0.01, 0.99]`` so that every difference stays inside the box), every objective x

@@ -1,6 +1,6 @@
 """The same forging rollout through jaxforge's ``lax.scan`` rollout and through ``diffrax.diffeqsolve``.
 
-Question (issue 11): diffrax is a declared dependency that nothing uses. Would running the SPH step as a diffrax
+Question: diffrax is a declared dependency that nothing uses. Would running the SPH step as a diffrax
 solver cost nothing against :func:`jaxforge.rollout`? Decision rule: adopt it only where it is within 10 % of
 the ``lax.scan`` rollout in speed and in memory.
 
