@@ -21,8 +21,8 @@ registered ``name``:
   force and the slip speed; its work is booked as friction. A law with ``uses_context = True`` is called
   ``magnitude(mu, fn, vt_mag, mass, dt, ctx)`` with a :class:`FrictionContext` (the particles' plastic strain,
   material constants and model, ``dx`` and the dimension: what a shear-stress law needs for its flow stress
-  and contact area); ``dt_bound(mu, fn, mass)`` is the largest step that resolves the law's own stiffness
-  (``inf`` for the rate-independent laws; :func:`jaxforge.solver.stable_dt` takes it).
+  and contact area). Every law caps its force by the one that stops the slip within the step
+  (:func:`sticking_limit`, or :func:`smooth_sticking_limit` for the smooth laws), so it is stable at any step.
 """
 
 from __future__ import annotations
@@ -62,14 +62,9 @@ class FrictionLaw:
 
     name: ClassVar[str] = ""
     uses_context: ClassVar[bool] = False
-    limits_dt: ClassVar[bool] = False
 
     def magnitude(self, mu, fn, vt_mag, mass, dt):
         raise NotImplementedError
-
-    def dt_bound(self, mu, fn, mass):
-        """Largest time step [s] that resolves the law at normal force ``fn`` (per particle; ``inf``: any)."""
-        return jnp.full_like(fn, jnp.inf)
 
 
 class FrictionContext(NamedTuple):
@@ -101,7 +96,7 @@ def pressure_switch(fn, area, onset):
 
 def sticking_limit(slide, mass, vt_mag, dt):
     """``min(slide, m |v_t| / dt)`` and where the second, the force that stops the slip within the step, is the
-    smaller (sticking): every law here caps its force so, as :class:`Coulomb` does, so that friction never
+    smaller (sticking): the cap of :class:`Coulomb`, so that friction never
     reverses the slip within a step."""
     stick = mass * vt_mag / dt
     return jnp.minimum(slide, stick), stick < slide
@@ -219,14 +214,3 @@ def contact_radius(config, params):
     """The distance of a particle's centre from a die at which the spring starts to push [m]: ``dx/2``, or
     ``dx/4`` with die ghosts and the corrected velocity gradient (module docstring)."""
     return (0.25 if config.die_ghosts and config.gradient_correction else 0.5) * params.dx
-
-
-def normal_forces(config, params, x, v, mass, c_l, dies):
-    """Each die's normal force on each particle ``(n_dies, N)`` [N] (for time-step bounds)."""
-    omega = safe_sqrt(params.contact_stiffness) * c_l / params.dx
-    out = []
-    for k, spec in enumerate(config.dies):
-        phi, n = die_surface(spec.shape, x, dies.offset[k])
-        vn = jnp.sum((v - dies.velocity[k]) * n, -1)
-        out.append(config.contact.normal_force(contact_radius(config, params) - phi, vn, mass, omega, params))
-    return jnp.stack(out) if out else jnp.zeros((0, x.shape[0]), x.dtype)

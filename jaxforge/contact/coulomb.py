@@ -11,9 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-import jax.numpy as jnp
-
-from jaxforge.contact.base import FrictionLaw, register_friction_law
+from jaxforge.contact.base import FrictionLaw, register_friction_law, sticking_limit
 
 
 @register_friction_law
@@ -24,5 +22,4 @@ class Coulomb(FrictionLaw):
     name: ClassVar[str] = "coulomb"
 
     def magnitude(self, mu, fn, vt_mag, mass, dt):
-        ft_limit, ft_stick = mu * fn, mass * vt_mag / dt
-        return jnp.minimum(ft_limit, ft_stick), ft_stick < ft_limit
+        return sticking_limit(mu * fn, mass, vt_mag, dt)

@@ -46,10 +46,15 @@ class SmoothPenalty(ContactLaw):
             raise ValueError(f"smooth penalty contact: width={self.width} (fraction of dx) must satisfy 0 < width < 1")
 
     def normal_force(self, delta, vn, mass, omega, params):
-        w = self.width * params.dx
-        f = mass * omega**2 * soft_ramp(delta, w) - 2.0 * params.contact_damping * mass * omega * vn * jnp.tanh(
-            jnp.maximum(delta, 0.0) / w
+        damping = (
+            2.0
+            * params.contact_damping
+            * mass
+            * omega
+            * vn
+            * jnp.tanh(jnp.maximum(delta, 0.0) / (self.width * params.dx))
         )
+        f = self.spring_force(delta, mass, omega, params) - damping
         return jnp.where(delta > 0.0, jnp.maximum(f, 0.0), 0.0)
 
     def spring_force(self, delta, mass, omega, params):

@@ -9,9 +9,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxforge.contact import normal_forces
 from jaxforge.materials import p_wave_speed
-from jaxforge.model import Config, Params, State, material_columns
+from jaxforge.model import Config, Params, State
 from jaxforge.model.timestep import CONTACT_OMEGA_DT, COURANT
 from jaxforge.safe import safe_norm
 from jaxforge.solver.step import accelerations
@@ -23,24 +22,12 @@ def _jitted_accelerations(config: Config):
     return jax.jit(functools.partial(accelerations, config))
 
 
-@functools.lru_cache(maxsize=None)
-def _jitted_friction_bound(config: Config):
-    def bound(params, state):
-        mat = material_columns(params, state.material_id)
-        c_l = p_wave_speed(mat.K, mat.G, mat.rho0)
-        fn = normal_forces(config, params, state.x, state.v, state.mass, c_l, state.dies)
-        per_die = [config.friction.dt_bound(dp.friction, fn[k], state.mass) for k, dp in enumerate(params.dies)]
-        return jnp.min(jnp.stack(per_die))
-
-    return jax.jit(bound)
-
-
 def stable_dt(config: Config, params: Params, state: State, nbrs=None) -> float:
     """Largest stable step ``min(C h / (c_L + |v|_max), C sqrt(h / |a|_max), 0.5 dx / (sqrt(kappa) c_L))``.
 
     ``C = 0.3``; the last bound keeps the die-contact spring (frequency ``sqrt(kappa) c_L / dx``) resolved.
     A die motion with its own frequency (``Motion.frequency``, e.g. a stop's spring) adds
-    ``0.5 / frequency``, and a friction law with ``limits_dt`` its ``dt_bound`` at the state's normal forces.
+    ``0.5 / frequency``.
 
     The speed bound includes the dies' prescribed speeds; the acceleration bound needs ``nbrs``.
     """
@@ -57,8 +44,6 @@ def stable_dt(config: Config, params: Params, state: State, nbrs=None) -> float:
             freq = spec.motion.frequency(dp)
             if freq > 0:
                 bounds.append(CONTACT_OMEGA_DT / freq)
-        if config.friction.limits_dt:
-            bounds.append(float(_jitted_friction_bound(config)(params, state)))
     if nbrs is not None:
         amax = float(jnp.max(safe_norm(_jitted_accelerations(config)(params, state, nbrs))))
         if amax > 0:
