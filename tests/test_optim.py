@@ -84,7 +84,7 @@ def measured():
 
 
 def plane_strain_curve(setup, strokes, sigma_y, H):
-    """Rigid-plastic frictionless plane-strain upsetting force per metre (GUIDE.md section 3)."""
+    """Rigid-plastic frictionless plane-strain upsetting force per metre."""
     h0, w0 = setup.facts.blank_height, setup.facts.blank_width
     h = h0 - strokes
     flow = sigma_y + H * (2 / np.sqrt(3)) * np.log(h0 / h)

@@ -1,7 +1,7 @@
 """Unit physics of the constitutive model: EOS, radial return, Jaumann objectivity (2D plane strain and 3D).
 
 Reference values are independent of the code under test: the EOS against the paper's ``P = c0^2 (rho - rho0)``
-and GUIDE.md's wave speeds for Al 6061; the von Mises stress from the principal stresses of the full 3x3
+and the wave speeds of Al 6061 from its moduli; the von Mises stress from the principal stresses of the full 3x3
 deviator (``S_zz = -tr S`` in plane strain); the rigid-rotation stress from ``S(t) = R(t) S0 R(t)^T``.
 """
 
@@ -64,7 +64,7 @@ def test_eos_and_wave_speeds():
     assert np.allclose(np.asarray(pressure(rho, K, rho0), float), expected, rtol=10 * _eps(), atol=1e-3 * _eps() * 70e9)
     slope = jax.grad(lambda r: pressure(r, K, rho0))(jnp.asarray(2731.0, dt))
     assert abs(float(slope) - 70.0e9 / 2700.0) < 10 * _eps() * 70.0e9 / 2700.0
-    # GUIDE.md section 2: c0 = 5092 m/s, c_L = 6266 m/s.
+    # Al 6061: bulk sound speed c0 = sqrt(K / rho) = 5092 m/s, P-wave c_L = sqrt((K + 4G/3) / rho) = 6266 m/s.
     assert abs(float(sound_speed(K, rho0)) - 5092.0) < 1.0
     assert abs(float(p_wave_speed(K, jnp.asarray(m.G, dt), rho0)) - 6266.0) < 1.0
 

@@ -1,4 +1,4 @@
-"""Upsetting between flat dies against the analytic force-stroke curves of GUIDE.md section 3.
+"""Upsetting between flat dies against analytic force-stroke curves.
 
 Set-up (scenes ``upsetting-2d`` / ``upsetting-3d``): Al 6061 at its real moduli, the upper die ramped up to
 10 m/s over ten wave transits (``v / c_L = 0.0016``) and the lower die fixed, to 41 % height reduction.
@@ -15,7 +15,7 @@ Measured choices and the physics behind each:
 * Plane strain: ``alpha = 0.5`` at 10 m/s, ``h = 1.5 dx``. The artificial viscosity adds a viscous stress of
   order ``rho alpha c0 h v / H``: doubling ``alpha`` adds 5.8 % to the force, doubling the speed 8 %
   (``experiments/validation/upsetting.py``). Without viscosity the block's flow bands beyond 20 % (-26 % at 40 %).
-* Reference: plane strain uses GUIDE.md's rigid-plastic curve; the homogeneous elastic-plastic solution of
+* Reference: plane strain uses the rigid-plastic curve; the homogeneous elastic-plastic solution of
   the same model (``plane_strain_force(elastic=True)``) differs from it by 0.05 % once yielded at these moduli.
   The 3D reference uses the cross-section the particles actually occupy.
 * Window: from 5 % reduction (the ramp ends at 0.8 % and the ringing of the onset of yield decays over the

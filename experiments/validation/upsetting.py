@@ -1,4 +1,4 @@
-"""Upsetting between flat dies: SPH force-stroke curves against the analytic references of GUIDE.md section 3.
+"""Upsetting between flat dies: SPH force-stroke curves against analytic references.
 
 Plane-strain block (``upsetting-2d``) and cylinder (``upsetting-3d``), frictionless and with Coulomb friction,
 at several particle spacings. Prints, for each run, the largest force error relative to the reference

@@ -113,7 +113,7 @@ def plane_strain_force(
 ):
     """Frictionless plane-strain upsetting force per metre of depth at die travel ``stroke`` (array) [N/m].
 
-    ``elastic=False`` gives GUIDE.md's rigid-plastic curve ``(2/sqrt 3)[sigma_y + H (2/sqrt 3) ln(H0/H)] W0 H0/H``.
+    ``elastic=False`` gives the rigid-plastic plane-strain curve ``(2/sqrt 3)[sigma_y + H (2/sqrt 3) ln(H0/H)] W0 H0/H``.
     ``elastic=True`` integrates the homogeneous elastic-plastic deformation of this model instead (the exact
     solution of the continuum problem, independent of SPH): log strain rates with ``d_yy`` imposed, ``d_zz = 0``
     and ``d_xx`` such that ``sigma_xx = 0``; the deviator follows Hooke's law with the radial return and
@@ -149,7 +149,7 @@ def plane_strain_force(
 
 
 def axisymmetric_force(material: Material, diameter: float, height: float, stroke):
-    """Frictionless upsetting force of a cylinder [N] (GUIDE.md section 3, exact for this model once plastic):
+    """Frictionless upsetting force of a cylinder [N] (homogeneous uniaxial compression, exact for this model once plastic):
     ``|sigma| = E (sigma_y + H eps) / (E + H)``, ``eps = ln(H0/H)``, ``F = |sigma| A0 (H0/H) exp(-|sigma| / 3K)``;
     elastic ``|sigma| = E eps`` before yield."""
     K, G, sy, Hm = (float(np.ravel(c)[0]) for c in (material.K, material.G, material.sigma_y, material.H))
@@ -160,7 +160,7 @@ def axisymmetric_force(material: Material, diameter: float, height: float, strok
 
 
 def slab_force(material: Material, dim: int, width: float, height: float, stroke, friction: float):
-    """Slab-method upsetting force with Coulomb friction (GUIDE.md section 3, +-5-10 %): plane strain (per metre)
+    """Slab-method upsetting force with Coulomb friction (the slab method of metal-forming texts, e.g. Hosford & Caddell, *Metal Forming*; +-5-10 %): plane strain (per metre)
     ``p = (2/sqrt 3) sigma_f (1 + mu w / 2h)`` on the current width ``w``; axisymmetric ``p = sigma_f (1 + mu d / 3h)``
     on the current diameter ``d``; the flow stress ``sigma_f = sigma_y + H eps_bar`` at the homogeneous
     equivalent plastic strain, volume conserved."""

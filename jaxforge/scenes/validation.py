@@ -1,4 +1,4 @@
-"""Validation scenes with known answers (GUIDE.md section 3): the oscillating cantilever plate and the
+"""Validation scenes with known answers: the oscillating cantilever plate and the
 rubber-rings collision of Gray, Monaghan & Swift (2001), and the copper Taylor bar.
 
 Choices the references leave open, made here:
