@@ -139,7 +139,10 @@ def _scenes(args) -> int:
         rows = []
         for name, p in sc.parameters.items():
             rng = "" if p.lo is None and p.hi is None else f"[{p.lo}, {p.hi}]"
-            rows.append((name, repr(p.default), p.unit, rng, p.help))
+            names = p.names()
+            rows.append(
+                (name, repr(p.default), p.unit, rng, p.help + (f" (one of: {', '.join(names)})" if names else ""))
+            )
         widths = [
             max([len(h)] + [len(r[i]) for r in rows]) for i, h in enumerate(("parameter", "default", "unit", "range"))
         ]

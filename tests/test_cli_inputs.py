@@ -34,6 +34,8 @@ CASES = [
     (["run", "upsetting-2d", "--set", "=0.1"], r"--set expects KEY=VALUE, got '=0.1'"),
     (["run", "upsetting-2d", "--set", "dx=0.02", "dx=0.03"], r"--set dx is given twice"),
     (["run", "upsetting-2d", "--frobnicate"], r"unrecognized arguments: --frobnicate"),
+    ([], r"the following arguments are required: command"),
+    (["frobnicate"], r"invalid choice: 'frobnicate' \(choose from 'run', 'scenes'\)"),
     # malformed numbers
     (["run", "upsetting-2d", "--set", "dx=abc"], r"dx must be a number \[m\], got 'abc'$"),
     (
@@ -45,6 +47,18 @@ CASES = [
     (["run", "upsetting-2d", "--set", "dx="], r"dx must be a number \[m\], got ''$"),
     (["run", "upsetting-2d", "--set", "die_ghosts=maybe"], r"die_ghosts must be true/false/yes/no/1/0 .*got 'maybe'"),
     (["run", "impression-die-2d", "--set", "n_frames=2.5"], r"n_frames must be a whole number, got 2.5$"),
+    # names: refused from the catalogue, before jax is imported
+    (["run", "impression-die-2d", "--set", "kernel="], r"unknown kernel ''; allowed: cubic_spline, wendland_c2$"),
+    (
+        ["run", "impression-die-2d", "--set", "friction_law=coulmb"],
+        r"unknown friction_law 'coulmb' \(did you mean 'coulomb'\?\); allowed: coulomb, norton, regularised_coulomb",
+    ),
+    (["run", "impression-die-2d", "--set", "contact_law=penalti"], r"unknown contact_law 'penalti' \(did you mean"),
+    (
+        ["run", "impression-die-2d", "--set", "material=steel"],
+        r"unknown material 'steel'; allowed: .*c45, paper, ti6al4v",
+    ),
+    (["run", "impression-die-2d", "--set", "die_stop=hard"], r"unknown die_stop 'hard'; allowed: clamp, contact$"),
     # units
     (
         ["run", "upsetting-2d", "--set", "dx=0.02s"],
@@ -67,6 +81,23 @@ CASES = [
     (["run", "upsetting-2d", "--set", f"dx={FIVE_THOUSAND_DIGITS}"], r"dx=9{30}\.\.\. .* is out of range"),
     (["run", "upsetting-2d", "--set", "dx=0"], r"dx=0 m is out of range; allowed: 0.0001 to 1.0 m$"),
     (["run", "upsetting-2d", "--set", "dx=-0.01"], r"dx=-0.01 m is out of range"),
+    (
+        ["run", "upsetting-2d", "--set", "dx=1e-3mm"],
+        r"dx=1e-3mm \(1e-06 m\) is out of range; allowed: 0.0001 to 1.0 m$",
+    ),
+    (["run", "impression-die-2d", "--set", "force=-4e5"], r"force=-4e5 N is out of range; allowed: 0.0 to "),
+    (["run", "impression-die-2d", "--set", "friction=-0.1"], r"friction=-0.1 is out of range; allowed: 0.0 to 1.0$"),
+    (
+        ["run", "impression-die-2d", "--set", "gap=-1mm"],
+        r"gap=-1mm \(-0.001 m\) is out of range; allowed: 0.0 to 0.5 m$",
+    ),
+    (["run", "impression-die-2d", "--set", "ram_mass=0"], r"ram_mass=0 kg is out of range; allowed: 1.0 to "),
+    (
+        ["run", "impression-die-2d", "--set", "thickness=0"],
+        r"thickness=0 m is out of range; allowed: 0.0001 to 10.0 m$",
+    ),
+    (["run", "impression-die-2d", "--set", "n_frames=0"], r"n_frames=0 is out of range; allowed: 1 to 10000$"),
+    (["run", "impression-die-2d", "--set", "end_time=20s"], r"end_time=20s is out of range; allowed: 1e-05 to 10.0 s$"),
     (["run", "upsetting-2d", "--set", "reduction=0.95"], r"reduction=0.95 is out of range; allowed: 0.0 to 0.8$"),
     (["run", "press-2d", "--set", "duration=0"], r"duration=0 s is out of range"),
     (["run", "press-2d", "--set", "duration=100"], r"duration=100 s is out of range; allowed: 1e-09 to 10.0 s$"),
@@ -75,6 +106,7 @@ CASES = [
     (["run", "upsetting-2d", "--steps", "310"], r"--steps 310 must be a multiple of the scene's save_every=50$"),
     (["run", "upsetting-2d", "--steps", "0"], r"argument --steps: must be a positive whole number, got '0'"),
     (["run", "upsetting-2d", "--steps", "-50"], r"argument --steps: must be a positive whole number, got '-50'"),
+    (["run", "upsetting-2d", "--steps", "1.5"], r"argument --steps: must be a positive whole number, got '1.5'"),
     (["run", "upsetting-2d", "--steps", "abc"], r"argument --steps: must be a positive whole number, got 'abc'"),
     (["run", "upsetting-2d", "--steps", FIVE_THOUSAND_DIGITS], r"got '9{30}\.\.\.' \(5000 characters\)"),
     (["run", "upsetting-2d", "--chunk-saves", "0"], r"argument --chunk-saves: must be a positive whole number"),
@@ -215,7 +247,7 @@ def test_very_long_run_is_announced_with_a_warning(monkeypatch, capsys, tmp_path
 
 
 def test_command_line_answers_without_importing_jax():
-    """--help, scenes, an unknown scene and a bad --set: none imports jax (nor jax-md, h5py, matplotlib)."""
+    """--help, scenes, an unknown scene, a bad --set and an unknown name: none imports jax (nor jax-md, h5py, matplotlib)."""
     code = (
         "import sys, contextlib, io\n"
         "from jaxforge import cli\n"
@@ -225,6 +257,8 @@ def test_command_line_answers_without_importing_jax():
         "    assert cli.main(['run', 'press-2d', '--set', 'dx=0,01']) == 2\n"
         "    assert cli.main(['run', 'press-2d', '--set', 'dx=1e-9']) == 2\n"
         "    assert cli.main(['run', 'press-2d', '--out', '']) == 2\n"
+        "    assert cli.main(['run', 'impression-die-2d', '--set', 'kernel=gauss']) == 2\n"
+        "    assert cli.main(['run', 'impression-die-2d', '--set', 'friction_law=coulmb']) == 2\n"
         "    try:\n"
         "        cli.main(['--help'])\n"
         "    except SystemExit as e:\n"
@@ -243,3 +277,26 @@ def test_scene_catalogue_is_current():
 
     assert json.loads(catalogue.PATH.read_text()) == catalogue.entries()
     assert catalogue.load() is not None
+
+
+def test_a_name_registered_from_python_is_allowed(monkeypatch):
+    """The catalogue's names are the built-in ones; a name registered in this process counts as well, for the
+    scene's own parameter and for the catalogue's copy of it."""
+    from jaxforge.contact import base
+    from jaxforge.scenes import describe, get_scene
+
+    monkeypatch.setitem(base.FRICTION_LAWS, "my_law", base.FrictionLaw)
+    for param in (
+        get_scene("impression-die-2d").parameters["friction_law"],
+        catalogue.load()["impression-die-2d"].parameters["friction_law"],
+    ):
+        assert param.check("impression-die-2d", "friction_law", "my_law") == "my_law"
+    assert describe("impression-die-2d").parameters["friction_law"].names() == sorted(base.FRICTION_LAWS)
+
+
+def test_names_are_read_as_the_library_reads_them():
+    """Case, hyphens and spaces do not matter to a flow material's name, so the check does not refuse them."""
+    param = catalogue.load()["impression-die-2d"].parameters["material"]
+    assert param.check("impression-die-2d", "material", "Ti-6Al-4V") == "Ti-6Al-4V"
+    with pytest.raises(ValueError, match=r"unknown material 'Ti-6Al-4W'"):
+        param.check("impression-die-2d", "material", "Ti-6Al-4W")

@@ -3,7 +3,7 @@
 Each command runs as a fresh process, ``python -m jaxforge.cli ...`` with this checkout first on the path, from
 its start to its exit; the figure is the median of ``--repeats`` runs (first a warm-up run of each, so that
 every one reads its files from the page cache). The commands: ``--help``, ``scenes``, an unknown scene, a bad
-``--set`` value, an out-of-range one and an empty ``--out``. With ``--interrupt`` it also measures how long a
+``--set`` value, an out-of-range one, an unknown name (``kernel=gauss``) and an empty ``--out``. With ``--interrupt`` it also measures how long a
 run takes to stop after SIGINT (Ctrl-C), while it compiles and while it steps.
 
     python experiments/perf/first_word.py [--repeats 5] [--interrupt]
@@ -33,6 +33,7 @@ COMMANDS = {
     "unknown scene": ["run", "upseting-2d"],
     "bad --set value": ["run", "impression-die-2d", "--set", "dx=0,01"],
     "out-of-range --set": ["run", "impression-die-2d", "--set", "dx=10m"],
+    "unknown --set name": ["run", "impression-die-2d", "--set", "kernel=gauss"],
     "empty --out": ["run", "impression-die-2d", "--out", ""],
 }
 TARGET_S = 2.0

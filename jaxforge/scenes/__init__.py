@@ -12,6 +12,7 @@ without importing them, so that the command line lists scenes and checks inputs 
 from __future__ import annotations
 
 import difflib
+import sys
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Callable
 
@@ -21,13 +22,20 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class Parameter:
-    """One scene parameter: default value, unit, meaning, and an optional closed range ``[lo, hi]``."""
+    """One scene parameter: default value, unit, meaning, and an optional closed range ``[lo, hi]``.
+
+    A text parameter may name its allowed values: ``choices``, and the keys of ``registry``
+    (``"module:TABLE"``, a dict of registered names). The catalogue keeps the registry's built-in keys among
+    ``choices``; the live table is read as well once its module is imported, so names a user registers count.
+    """
 
     default: Any
     unit: str
     help: str
     lo: float | None = None
     hi: float | None = None
+    choices: tuple = ()
+    registry: str | None = None
 
     def check(self, scene: str, name: str, value, typed: str | None = None):
         """``value`` as the parameter's type, or a one-line ``ValueError`` that names ``typed`` (what was
@@ -58,7 +66,21 @@ class Parameter:
             return kind(value)
         if not isinstance(value, kind):
             raise ValueError(f"scene {scene!r}: {name} must be of type {kind.__name__}, got {value!r}")
+        names = self.names()
+        if names and _name_key(value) not in {_name_key(n) for n in names}:
+            close = difflib.get_close_matches(value, names, 1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"scene {scene!r}: unknown {name} {_shown(value)!r}{hint}; allowed: {', '.join(names)}")
         return value
+
+    def names(self) -> list[str]:
+        """The allowed text values (none: any text), sorted."""
+        names = set(self.choices)
+        if self.registry is not None:
+            module, table = self.registry.split(":")
+            if module in sys.modules:
+                names |= set(getattr(sys.modules[module], table))
+        return sorted(names)
 
     def allowed(self) -> str:
         """The closed range as text with the unit, e.g. ``0.0001 to 1.0 m``."""
@@ -74,6 +96,12 @@ def _unknown(kind: str, name: str, known) -> str:
     close = difflib.get_close_matches(name, list(known), 1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
     return f"unknown {kind} {name!r}{hint}; known {kind}s: {sorted(known)}"
+
+
+def _name_key(text: str) -> str:
+    # Names are compared as the material library reads them; a registry's exact key is checked when the scene
+    # builds, so this never refuses a name that the scene would accept.
+    return text.lower().replace("-", "").replace(" ", "")
 
 
 def _shown(text: str) -> str:

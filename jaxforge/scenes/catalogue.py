@@ -1,7 +1,8 @@
 """The built-in scenes' names, help and parameters, read without importing the scenes (and with them jax).
 
 ``catalogue.json`` beside this module is written from the registered scenes by
-``python -m jaxforge.scenes.catalogue`` and holds a digest of the scene modules' sources. :func:`load` gives
+``python -m jaxforge.scenes.catalogue`` and holds a digest of the scene modules' sources and of the modules that
+register the names their text parameters allow (kernels, die laws, flow materials). :func:`load` gives
 ``None`` when the sources no longer match it, and the callers then import the scenes, so an edited scene is
 never described from a stale catalogue (only more slowly until the file is written again).
 """
@@ -18,11 +19,19 @@ from jaxforge import scenes
 PATH = Path(__file__).with_name("catalogue.json")
 
 
+# Beside the scene modules, the modules that register the names the scenes' text parameters allow.
+_REGISTERING = ("kernels.py", "contact", "materials/library.py")
+
+
 def digest() -> str:
-    """SHA-256 of the built-in scene modules' sources."""
+    """SHA-256 of the built-in scene modules' sources and of the modules registering their allowed names."""
+    root = PATH.parent.parent
+    files = [PATH.parent / f"{mod}.py" for mod in scenes._BUILTIN]
+    for entry in _REGISTERING:
+        files += sorted((root / entry).glob("*.py")) if (root / entry).is_dir() else [root / entry]
     h = hashlib.sha256()
-    for mod in scenes._BUILTIN:
-        h.update(mod.encode() + b"\0" + (PATH.parent / f"{mod}.py").read_bytes() + b"\0")
+    for f in files:
+        h.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()
 
 
@@ -31,7 +40,9 @@ def _build(name: str, **values):
 
 
 def _scene(name: str, entry: dict) -> scenes.Scene:
-    params = {k: scenes.Parameter(**p) for k, p in entry["parameters"].items()}
+    params = {
+        k: scenes.Parameter(**(p | {"choices": tuple(p.get("choices", ()))})) for k, p in entry["parameters"].items()
+    }
     return scenes.Scene(name, entry["help"], functools.partial(_build, name), params)
 
 
@@ -61,6 +72,7 @@ def entries() -> dict:
                 "help": sc.help,
                 "parameters": {
                     k: {"default": p.default, "unit": p.unit, "help": p.help, "lo": p.lo, "hi": p.hi}
+                    | ({"choices": p.names(), "registry": p.registry} if p.names() else {})
                     for k, p in sc.parameters.items()
                 },
             }

@@ -364,14 +364,23 @@ _PARAMETERS = dict(
         1.0, "1", "time step over the blank's stable one, room for scaled_blank to shrink it", 0.01, 1.0
     ),
     n_frames=Parameter(40, "1", "number of saved frames", 1, 10000),
-    kernel=Parameter("wendland_c2", "", "smoothing kernel"),
+    kernel=Parameter("wendland_c2", "", "smoothing kernel", registry="jaxforge.kernels:KERNELS"),
     material=Parameter(
-        "paper", "", "'paper' (Table 1, linear hardening) or a flow material: al6061, aisi1045, ti6al4v"
+        "paper",
+        "",
+        "'paper' (Table 1, linear hardening) or a flow material",
+        choices=("paper",),
+        registry="jaxforge.materials.library:FLOW_MATERIALS",
     ),
     temperature=Parameter(293.15, "K", "initial blank temperature (flow materials only)", 0.0, 5000.0),
-    friction_law=Parameter("coulomb", "", "die friction law: coulomb, regularised_coulomb, tresca, norton"),
-    contact_law=Parameter("penalty", "", "die contact law: penalty, hunt_crossley, smooth_penalty"),
-    die_stop=Parameter("clamp", "", "the ram on its stops: 'clamp' (hard stop) or 'contact' (elastic stops)"),
+    friction_law=Parameter("coulomb", "", "die friction law", registry="jaxforge.contact.base:FRICTION_LAWS"),
+    contact_law=Parameter("penalty", "", "die contact law", registry="jaxforge.contact.base:CONTACT_LAWS"),
+    die_stop=Parameter(
+        "clamp",
+        "",
+        "the ram on its stops: 'clamp' (hard stop) or 'contact' (elastic stops)",
+        choices=("clamp", "contact"),
+    ),
     stop_frequency=Parameter(5.0e3, "rad/s", "frequency of the elastic stops (die_stop='contact')", 1.0, 1e7),
     stop_width=Parameter(2.0e-5, "m", "width over which the elastic stops switch on (die_stop='contact')", 1e-9, 1e-2),
 )

@@ -85,7 +85,7 @@ def press_setup(
     yield_stress=Parameter(0.552e6, "Pa", "initial yield stress", 1.0, 1e12),
     hardening=Parameter(1.67e4, "Pa", "hardening modulus d sigma_y / d eps_p", 0.0, 1e12),
     duration=Parameter(1.5e-3, "s", "simulated time", 1e-9, 10.0),
-    kernel=Parameter("wendland_c2", "", "smoothing kernel"),
+    kernel=Parameter("wendland_c2", "", "smoothing kernel", registry="jaxforge.kernels:KERNELS"),
 )
 def _press_2d(**kw) -> Setup:
     return press_setup(**kw)

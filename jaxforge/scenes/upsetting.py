@@ -179,7 +179,7 @@ _SHARED = dict(
     reduction=Parameter(0.4, "1", "height reduction at the end of the stroke", 0.0, 0.8),
     speed=Parameter(20.0, "m/s", "upper die speed", 1e-3, 1000.0),
     friction=Parameter(0.0, "1", "Coulomb friction coefficient on both dies", 0.0, 1.0),
-    kernel=Parameter("wendland_c2", "", "smoothing kernel"),
+    kernel=Parameter("wendland_c2", "", "smoothing kernel", registry="jaxforge.kernels:KERNELS"),
     h_factor=Parameter(1.3, "1", "smoothing length in particle spacings", 1.0, 3.0),
     alpha=Parameter(1.0, "1", "artificial viscosity coefficient", 0.0, 5.0),
     die_ghosts=Parameter(True, "", "mirror images of the particles across the dies (full kernel at the dies)"),

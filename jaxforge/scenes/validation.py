@@ -77,7 +77,7 @@ def zero_crossings(t, y) -> np.ndarray:
     clamp_layers=Parameter(0, "1", "columns of clamped particles behind the root (0: kernel support)", 0, 100),
     artificial_stress=Parameter(True, "", "Monaghan/Gray artificial stress"),
     alpha=Parameter(0.1, "1", "artificial viscosity alpha (beta = 0); 0 switches it off", 0.0, 5.0),
-    kernel=Parameter("wendland_c2", "", "smoothing kernel"),
+    kernel=Parameter("wendland_c2", "", "smoothing kernel", registry="jaxforge.kernels:KERNELS"),
     gradient_correction=Parameter(True, "", "corrected velocity gradient (exact bending strain at the surfaces)"),
     momentum_correction=Parameter(True, "", "corrected stress divergence (full bending stress at the surfaces)"),
     saves_per_period=Parameter(100, "1", "saved frames per thin-plate period", 4, 10000),
@@ -163,7 +163,7 @@ def _oscillating_plate(
     duration=Parameter(1.5e-3, "s", "simulated time", 1e-7, 1.0),
     artificial_stress=Parameter(True, "", "Monaghan/Gray artificial stress"),
     alpha=Parameter(1.0, "1", "artificial viscosity alpha (beta = 0); 0 switches it off", 0.0, 5.0),
-    kernel=Parameter("wendland_c2", "", "smoothing kernel"),
+    kernel=Parameter("wendland_c2", "", "smoothing kernel", registry="jaxforge.kernels:KERNELS"),
     n_frames=Parameter(30, "1", "saved frames", 1, 10000),
 )
 def _rubber_rings(
@@ -212,7 +212,7 @@ def _rubber_rings(
     duration=Parameter(80e-6, "s", "simulated time", 1e-8, 1e-2),
     alpha=Parameter(1.0, "1", "artificial viscosity alpha", 0.0, 5.0),
     beta=Parameter(1.0, "1", "artificial viscosity beta", 0.0, 5.0),
-    kernel=Parameter("wendland_c2", "", "smoothing kernel"),
+    kernel=Parameter("wendland_c2", "", "smoothing kernel", registry="jaxforge.kernels:KERNELS"),
     n_frames=Parameter(20, "1", "saved frames", 1, 10000),
 )
 def _taylor_bar(*, length, radius, speed, dx, duration, alpha, beta, kernel, n_frames) -> Setup:
