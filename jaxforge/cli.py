@@ -21,6 +21,7 @@ many steps or hours is announced with a warning.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import signal
@@ -83,8 +84,8 @@ def _count(flag: str):
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="jaxforge", description="SPH simulation of metal forging.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    run = sub.add_parser("run", help="run a scene and write its result files")
-    run.add_argument("scene", help="scene name (see `jaxforge scenes`)")
+    run = sub.add_parser("run", help="run a scene or a setup file and write its result files")
+    run.add_argument("scene", help="scene name (see `jaxforge scenes`) or setup file FILE.toml (docs/setup_file.md)")
     run.add_argument(
         "--set",
         dest="sets",
@@ -94,7 +95,7 @@ def _build_parser() -> argparse.ArgumentParser:
         default=[],
         help="scene parameter values, in the parameter's unit or a common one (10mm, 400kN, 20MPa, 5ms, 20degC)",
     )
-    run.add_argument("--out", help="output folder (default runs/SCENE)")
+    run.add_argument("--out", help="output folder (default runs/SCENE, or runs/FILE for FILE.toml)")
     run.add_argument("--resume", action="store_true", help="continue the interrupted run in --out")
     run.add_argument("--overwrite", action="store_true", help="replace an earlier run's result in --out")
     run.add_argument(
@@ -107,9 +108,17 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.set_defaults(func=_run)
-    scenes = sub.add_parser("scenes", help="list the scenes with their parameters")
+    scenes = sub.add_parser("scenes", help="list the scenes with their parameters, or export one as a setup file")
     scenes.add_argument("name", nargs="?", help="show only this scene")
+    scenes.add_argument("--export", metavar="NAME", help="write scene NAME as a setup file (to stdout or --out)")
+    scenes.add_argument("--set", dest="sets", metavar="KEY=VALUE", nargs="+", action="extend", default=[],
+                        help="with --export: scene parameter values")  # fmt: skip
+    scenes.add_argument("--out", help="with --export: the file to write")
     scenes.set_defaults(func=_scenes)
+    check = sub.add_parser("check", help="validate a setup file, estimate its run and draw its set-up")
+    check.add_argument("file", help="setup file FILE.toml")
+    check.add_argument("--png", help="picture of the set-up (default FILE_setup.png beside the current folder)")
+    check.set_defaults(func=_check)
     return parser
 
 
@@ -130,6 +139,10 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _scenes(args) -> int:
+    if args.export:
+        return _export(args)
+    if args.sets or args.out:
+        raise UsageError("--set and --out go with --export NAME")
     try:
         scenes = [describe(args.name)] if args.name else describe_all()
     except ValueError as e:
@@ -150,10 +163,47 @@ def _scenes(args) -> int:
     return 0
 
 
+def _export(args) -> int:
+    from jaxforge import setupfile
+
+    try:
+        describe(args.export)
+        values = resolve(args.export, parse_sets(args.export, args.sets))
+        text = setupfile.export(args.export, values)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    try:
+        Path(args.out).write_text(text, encoding="utf-8")
+    except OSError as e:
+        raise UsageError(f"--out {args.out}: cannot write it: {e.strerror or e}") from None
+    print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+def _load_setup_file(path: str):
+    """The validated setup file ``path`` and its text (imports pydantic)."""
+    from jaxforge import setupfile
+
+    try:
+        return setupfile.load(path)
+    except setupfile.SetupFileError as e:
+        raise UsageError(str(e)) from None
+
+
+def _label(args) -> str:
+    """The run's name: the scene's, or a setup file's stem."""
+    from jaxforge import setupfile
+
+    return Path(args.scene).stem if setupfile.is_setup_file(args.scene) else args.scene
+
+
 def _out_dir(args) -> Path:
     """The output folder, checked for being usable before anything is built (nothing is created here)."""
     if args.out is None:
-        return Path("runs") / args.scene
+        return Path("runs") / _label(args)
     if not args.out.strip():
         raise UsageError("--out is empty; give the folder to write into, e.g. --out runs/my-run")
     out = Path(args.out)
@@ -198,15 +248,25 @@ def _import_jax() -> None:
 
 def _prepare(args):
     """Everything checked before anything compiles: ``(setup, values, n_steps, chunk_saves, h5 path, estimate)``."""
+    from jaxforge import setupfile
+
     try:
-        describe(args.scene)
-        sets = parse_sets(args.scene, args.sets)
+        from_file = setupfile.is_setup_file(args.scene)
+        if from_file:
+            if args.sets:
+                raise UsageError("--set changes a scene's parameters; for a setup file, edit the file")
+            spec, text = _load_setup_file(args.scene)
+            sets, values = {}, {"setup_file": args.scene, "setup_sha256": hashlib.sha256(text.encode()).hexdigest()}
+        else:
+            describe(args.scene)
+            sets = parse_sets(args.scene, args.sets)
+            values = resolve(args.scene, sets)
         out = _out_dir(args)
-        values = resolve(args.scene, sets)
+        label = _label(args)
         _import_jax()
         from jaxforge import io
         from jaxforge.scenes import get_scene
-        from jaxforge.solver import frame_fields, validate
+        from jaxforge.solver import validate
 
         h5_path = out / io.RESULT_NAME
         if args.resume:
@@ -216,10 +276,18 @@ def _prepare(args):
                 info = io.read_info(h5_path)
             except (OSError, ValueError) as e:
                 raise UsageError(f"--resume: cannot read {h5_path}: {e}") from None
-            if info.scene != args.scene:
-                raise UsageError(f"--resume: {h5_path} is a run of scene {info.scene!r}, not {args.scene!r}")
-            values = resolve(args.scene, info.values)
-            changed = {k: v for k, v in resolve(args.scene, sets).items() if k in sets and v != values[k]}
+            if info.scene != label:
+                raise UsageError(f"--resume: {h5_path} is a run of scene {info.scene!r}, not {label!r}")
+            if from_file:
+                if info.values.get("setup_sha256") != values["setup_sha256"]:
+                    raise UsageError(f"--resume: {args.scene} has changed since the run in {h5_path} started")
+            else:
+                values = resolve(args.scene, info.values)
+            changed = (
+                {}
+                if from_file
+                else {k: v for k, v in resolve(args.scene, sets).items() if k in sets and v != values[k]}
+            )
             if changed:
                 raise UsageError(
                     "--resume continues the run as it was started; it cannot change "
@@ -238,25 +306,25 @@ def _prepare(args):
             n_steps = args.steps
             chunk_saves = DEFAULT_CHUNK_SAVES if args.chunk_saves is None else args.chunk_saves
         try:
-            setup = get_scene(args.scene).build(**values)
+            if from_file:
+                from jaxforge.setupfile.builder import build_spec
+
+                setup = build_spec(spec, args.scene, text)
+            else:
+                setup = get_scene(args.scene).build(**values)
         except estimate.TooLarge as e:
-            raise _too_large(e, args.scene, values) from None
+            raise _too_large(e, label, {"dx": spec.dx} if from_file else values) from None
         n_steps = setup.n_steps if n_steps is None else n_steps
         if n_steps % setup.save_every:
             raise UsageError(f"--steps {n_steps} must be a multiple of the scene's save_every={setup.save_every}")
-        import functools
-
-        import jax
-
-        n, dim = setup.state.x.shape
-        fields = jax.eval_shape(functools.partial(frame_fields, setup.config), setup.params, setup.state)
-        frame_bytes = sum(a.size * a.dtype.itemsize for a in jax.tree_util.tree_leaves(fields))
-        dies = setup.state.dies.offset
-        step_bytes = (1 + 3 * dies.size) * dies.dtype.itemsize
-        est = estimate.estimate(n, dim, n_steps, n_steps // setup.save_every, frame_bytes, step_bytes)
+        est = _estimate(setup, n_steps)
         have = estimate.available_memory()
         if est.memory_bytes > have:
-            raise _too_large(estimate.TooLarge(n, dim, est.memory_bytes, have), args.scene, values)
+            raise _too_large(
+                estimate.TooLarge(est.n_particles, est.dim, est.memory_bytes, have),
+                label,
+                {"dx": spec.dx} if from_file else values,
+            )
         if not args.resume:
             validate(setup.config, setup.params, setup.state)
     except UsageError:
@@ -264,6 +332,52 @@ def _prepare(args):
     except ValueError as e:
         raise UsageError(str(e)) from None
     return setup, values, n_steps, chunk_saves, h5_path, est
+
+
+def _estimate(setup, n_steps: int) -> estimate.Estimate:
+    """The run's :class:`~jaxforge.estimate.Estimate` (particles, steps, memory, time) for ``n_steps``."""
+    import functools
+
+    import jax
+
+    from jaxforge.solver import frame_fields
+
+    n, dim = setup.state.x.shape
+    fields = jax.eval_shape(functools.partial(frame_fields, setup.config), setup.params, setup.state)
+    frame_bytes = sum(a.size * a.dtype.itemsize for a in jax.tree_util.tree_leaves(fields))
+    dies = setup.state.dies.offset
+    step_bytes = (1 + 3 * dies.size) * dies.dtype.itemsize
+    return estimate.estimate(n, dim, n_steps, n_steps // setup.save_every, frame_bytes, step_bytes)
+
+
+def _check(args) -> int:
+    """``jaxforge check FILE``: validate, build, estimate and draw, without running."""
+    from jaxforge import setupfile
+
+    if not setupfile.is_setup_file(args.file):
+        raise UsageError(f"check expects a setup file FILE{setupfile.SUFFIX}, got {args.file!r}")
+    spec, text = _load_setup_file(args.file)
+    png = Path(args.png) if args.png else Path(f"{Path(args.file).stem}_setup.png")
+    _import_jax()
+    from jaxforge.setupfile.builder import build_spec
+    from jaxforge.setupfile.draw import draw_setup
+    from jaxforge.solver import validate
+
+    try:
+        setup = build_spec(spec, args.file, text)
+        validate(setup.config, setup.params, setup.state)
+    except estimate.TooLarge as e:
+        raise _too_large(e, args.file, {"dx": spec.dx}) from None
+    except ValueError as e:
+        raise UsageError(f"{args.file}: {e}") from None
+    est = _estimate(setup, setup.n_steps)
+    _announce(args.file, est, est.n_steps)
+    try:
+        draw_setup(setup, png, title=spec.name or Path(args.file).stem)
+    except OSError as e:
+        raise UsageError(f"--png {png}: cannot write it: {e.strerror or e}") from None
+    print(f"{args.file}: valid; dt {float(setup.params.dt):.4g} s; wrote {png}")
+    return 0
 
 
 class _Progress:
@@ -313,7 +427,9 @@ def _announce(scene: str, est: estimate.Estimate, remaining: int) -> None:
 
 def _run(args) -> int:
     setup, values, n_steps, chunk_saves, h5_path, est = _prepare(args)
-    from jaxforge import io, outcomes, plots
+    from jaxforge import io, outcomes, plots, setupfile
+
+    label = _label(args)
     from jaxforge.errors import SimulationError
     from jaxforge.solver import simulate
 
@@ -326,10 +442,14 @@ def _run(args) -> int:
             # An earlier run's summary and pictures must not sit beside a new run that may stop early.
             for name in (SUMMARY_NAME, io.XDMF_NAME, *plots.PICTURES):
                 (out / name).unlink(missing_ok=True)
-            units = {k: p.unit for k, p in describe(args.scene).parameters.items()}
+            units = (
+                {}
+                if setupfile.is_setup_file(args.scene)
+                else {k: p.unit for k, p in describe(args.scene).parameters.items()}
+            )
             rf = io.ResultFile.create(
                 h5_path,
-                scene=args.scene,
+                scene=label,
                 values=values,
                 units=units,
                 setup=setup,
@@ -349,11 +469,11 @@ def _run(args) -> int:
     with rf:
         info = rf.info()
         remaining = n_steps - info.steps_done
-        _announce(args.scene, est, remaining)
+        _announce(label, est, remaining)
         if remaining > 0:
             state, nbrs = restart if args.resume else (setup.state, None)
             wall0, t0 = float(rf.h5.attrs["wall_time_s"]), time.perf_counter()
-            progress = _Progress(args.scene, n_steps, info.steps_done, not args.no_progress)
+            progress = _Progress(label, n_steps, info.steps_done, not args.no_progress)
 
             def on_chunk(state, traj, nbrs):
                 rf.append(state, traj, nbrs, wall0 + time.perf_counter() - t0)
@@ -395,10 +515,10 @@ def _run(args) -> int:
         summary = io.json_ready(outcomes.summarize(setup, run))
         rf.finish(summary)
         io.write_xdmf(rf.h5)
-    (out / SUMMARY_NAME).write_text(json.dumps({"scene": args.scene, "parameters": values, **summary}, indent=2))
-    pictures = plots.write_pictures(out, h5_path, setup, run.trajectory, args.scene)
+    (out / SUMMARY_NAME).write_text(json.dumps({"scene": label, "parameters": values, **summary}, indent=2))
+    pictures = plots.write_pictures(out, h5_path, setup, run.trajectory, label)
     print(
-        f"{args.scene}: {n_steps} steps, {summary['n_particles']} particles; this command took "
+        f"{label}: {n_steps} steps, {summary['n_particles']} particles; this command took "
         f"{time.perf_counter() - args.started:.1f} s of wall time (the run's own, over all its sessions: "
         f"{summary['wall_time_s']:.1f} s)"
     )

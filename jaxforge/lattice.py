@@ -53,3 +53,16 @@ def strata(coord, lo: float, span: float, n: int) -> np.ndarray:
     a boundary between layers joins the upper one, and values beyond either end the first or last layer."""
     c = np.asarray(coord, float)
     return np.clip(np.floor((c - lo) / max(span, 1e-30) * n), 0, n - 1).astype(np.int32)
+
+
+def profile(points, dx: float) -> np.ndarray:
+    """Particle centres of a closed 2D polygon ``points`` ``(n, 2)`` (either orientation) on a square lattice
+    anchored at its bounding box's lower corner: the cells whose centre is inside (crossing number)."""
+    v = np.asarray(points, float)
+    pts = block(v.min(0), v.max(0), dx)
+    w = np.roll(v, -1, axis=0)
+    px, py = pts[:, :1], pts[:, 1:]
+    crosses = ((v[:, 1] > py) != (w[:, 1] > py)) & (
+        px < (w[:, 0] - v[:, 0]) * (py - v[:, 1]) / np.where(w[:, 1] == v[:, 1], 1.0, w[:, 1] - v[:, 1]) + v[:, 0]
+    )
+    return pts[np.sum(crosses, -1) % 2 == 1]

@@ -27,6 +27,7 @@ FALSE = ("false", "no", "0")
 BOOLEANS = "/".join(v for pair in zip(TRUE, FALSE) for v in pair)  # true/false/yes/no/1/0
 
 _NUMBER = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(\S*)\s*$")
+_QUANTITY = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(.*?)\s*$")
 _INTEGER = re.compile(r"[+-]?\d+")
 _DECIMAL_COMMA = re.compile(r"^\s*[+-]?\d*,\d+")
 # Longer integer literals are read as floats: no parameter takes such a count, and Python refuses to convert
@@ -42,9 +43,12 @@ UNITS: dict[str, dict[str, tuple[str, str]]] = {
     "N": {"N": ("1", "0"), "kN": ("1e3", "0"), "MN": ("1e6", "0")},
     "N/m": {"N/m": ("1", "0"), "kN/m": ("1e3", "0"), "MN/m": ("1e6", "0")},
     "Pa": {"Pa": ("1", "0"), "kPa": ("1e3", "0"), "MPa": ("1e6", "0"), "GPa": ("1e9", "0")},
-    "s": {"s": ("1", "0"), "ms": ("1e-3", "0")},
+    "s": {"s": ("1", "0"), "ms": ("1e-3", "0"), "us": ("1e-6", "0")},
     "m/s": {"m/s": ("1", "0"), "mm/s": ("1e-3", "0")},
     "K": {"K": ("1", "0"), "degC": ("1", "273.15"), "°C": ("1", "273.15")},
+    "kg": {"kg": ("1", "0"), "t": ("1e3", "0")},
+    "kg/m": {"kg/m": ("1", "0"), "t/m": ("1e3", "0")},
+    "kg/m^3": {"kg/m^3": ("1", "0"), "g/cm^3": ("1e3", "0")},
 }
 
 
@@ -98,10 +102,31 @@ def parse_number(text: str, name: str = "value", unit: str | None = None) -> int
             )
     if _INTEGER.fullmatch(number) and len(number.lstrip("+-")) <= _MAX_INT_DIGITS and suffix in ("", unit):
         return int(number)
+    return _convert(number, suffix, unit)
+
+
+def _convert(number: str, suffix: str, unit: str | None) -> float:
     if not suffix or suffix == unit:
         return float(number)
     factor, offset = UNITS[unit][suffix]
     return float(Decimal(number) * Decimal(factor) + Decimal(offset))
+
+
+def parse_quantity(text: str, unit: str) -> float:
+    """``text``, a number followed by a unit (required; spaces allowed: ``"10 mm"``, ``"896 J/(kg K)"``), as a
+    float in ``unit``; the units accepted are those of :func:`accepted_units`. Errors say what was given and
+    what is accepted, for the caller to prefix with where."""
+    allowed = accepted_units(unit) or [unit]
+    units = ", ".join(allowed)
+    m = None if _DECIMAL_COMMA.match(text) else _QUANTITY.match(text)
+    if m is None:
+        raise ValueError(f"got {shown(text)}; expected a number with a unit ({units}), e.g. '1 {allowed[0]}'")
+    number, suffix = m.groups()
+    if not suffix:
+        raise ValueError(f"got {shown(text)} without a unit; accepted units: {units}, e.g. '{number} {allowed[0]}'")
+    if suffix not in allowed:
+        raise ValueError(f"got {shown(text)}, in {suffix!r}; accepted units: {units}")
+    return _convert(number, suffix, unit)
 
 
 def parse_value(text: str, default: Any, name: str = "value", unit: str | None = None):

@@ -1,0 +1,48 @@
+"""Setup files: a forging described in a TOML file (the format: ``docs/setup_file.md``).
+
+``jaxforge run FILE.toml`` and ``jaxforge check FILE.toml`` read one; ``jaxforge scenes --export NAME`` writes a
+built-in scene as one. :func:`load` validates a file (:mod:`jaxforge.setupfile.schema`, pydantic) and
+:func:`build` turns it into a :class:`~jaxforge.model.Setup` with the engine's own constructors (``Config``,
+``DieSpec``, the registered motions and material models, :mod:`jaxforge.lattice`), as a scene does;
+:func:`export` writes a built scene's set-up as a file (:mod:`jaxforge.setupfile.export`).
+
+Importing this package imports neither pydantic nor jax, so that the command line answers ``--help`` at once.
+"""
+
+from __future__ import annotations
+
+SUFFIX = ".toml"
+
+
+class SetupFileError(ValueError):
+    """A setup file that cannot be used: one line naming the file, the key (and its line) and what is allowed."""
+
+
+def is_setup_file(arg: str) -> bool:
+    """Whether a command-line argument names a setup file rather than a scene."""
+    return arg.lower().endswith(SUFFIX)
+
+
+def load(path):
+    """The validated :class:`~jaxforge.setupfile.schema.SetupSpec` of the file ``path`` and its text."""
+    from jaxforge.setupfile.schema import read
+
+    return read(path)
+
+
+def build(path):
+    """The :class:`~jaxforge.model.Setup` that the setup file ``path`` describes."""
+    from jaxforge.setupfile.builder import build_file
+
+    return build_file(path)
+
+
+def export(name: str, values: dict | None = None) -> str:
+    """The setup file (TOML text) of built-in scene ``name`` with parameter ``values``; a scene the format
+    cannot express raises :class:`SetupFileError` saying why."""
+    from jaxforge.setupfile.export import export_scene
+
+    return export_scene(name, values or {})
+
+
+__all__ = ["SUFFIX", "SetupFileError", "is_setup_file", "load", "build", "export"]

@@ -1,0 +1,344 @@
+"""A validated setup file as a :class:`~jaxforge.model.Setup`, built as the scenes build theirs: the blank on a
+lattice (:mod:`jaxforge.lattice`), dies as :mod:`jaxforge.geometry` shapes with registered motions
+(:mod:`jaxforge.motions`), the material through its registered model, then ``Config``, ``make_params`` and
+``init_state``.
+
+Choices made here (documented in ``docs/setup_file.md``): the time step defaults to
+:func:`jaxforge.model.timestep.scene_dt` for the fastest die or the blank's initial speed; the neighbour
+cutoff to the kernel support ``2 h`` and the skin to ``0.3 dx``; the domain to the box holding the blank and
+the dies at the start and at the end of their strokes, widened by a quarter of its size and four spacings.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+
+from jaxforge import geometry, lattice
+from jaxforge.materials import (
+    HenselSpittelConstants,
+    JohnsonCookConstants,
+    Material,
+    NortonHoffConstants,
+    get_flow_material,
+    get_material,
+    get_material_model,
+)
+from jaxforge.model import Config, DieSpec, SceneFacts, Setup, init_state, make_params
+from jaxforge.model.timestep import scene_dt
+from jaxforge.motions import Force, StopForce
+from jaxforge.overrides import parse_quantity
+from jaxforge.setupfile import SetupFileError, schema
+from jaxforge.setupfile.schema import AXES
+
+FLOW_CONSTANTS = {c.MODEL: c for c in (JohnsonCookConstants, HenselSpittelConstants, NortonHoffConstants)}
+MATERIAL_UNITS = {"K": "Pa", "G": "Pa", "rho0": "kg/m^3", "sigma_y": "Pa", "H": "Pa"}
+ELASTIC_PAIR = {"E": "Pa", "nu": "1"}
+DEFAULT_FRAMES = 40
+
+
+def constants_type(model: str):
+    """The constants type of material model ``model`` (:class:`Material` for the rate-independent ones)."""
+    return FLOW_CONSTANTS.get(model, Material)
+
+
+def constants_units(kind) -> dict:
+    return dict(kind.UNITS) if hasattr(kind, "UNITS") else dict(MATERIAL_UNITS)
+
+
+def _defaults(kind) -> dict:
+    """The defaults of ``kind.make``'s optional constants (the fitted range defaults to ``T_room``-``T_melt``)."""
+    import inspect
+
+    if not hasattr(kind, "make"):
+        return {}
+    sig = inspect.signature(kind.make).parameters
+    return {k: p.default for k, p in sig.items() if p.default is not inspect.Parameter.empty and p.default is not None}
+
+
+def _material(blank: schema.Blank, err):
+    loc = ("blank", "material")
+    spec = schema.Material(preset=blank.material) if isinstance(blank.material, str) else blank.material
+    try:
+        get_material_model(spec.model)
+    except ValueError as e:
+        raise err(loc + ("model",), f"got {spec.model!r}: {e}") from None
+    kind = constants_type(spec.model)
+    units = constants_units(kind)
+    base = {}
+    if spec.preset is not None:
+        try:
+            preset = get_flow_material(spec.preset, T0=293.15) if kind is not Material else get_material(spec.preset)
+        except ValueError as e:
+            raise err(loc + ("preset",) if not isinstance(blank.material, str) else loc, str(e)) from None
+        if type(preset) is not kind:
+            raise err(loc, f"the preset {spec.preset!r} is not for the model {spec.model!r}")
+        base = {k: float(np.ravel(v)[0]) for k, v in preset._asdict().items()}
+    given = {}
+    for key, value in (spec.model_extra or {}).items():
+        unit = units.get(key, ELASTIC_PAIR.get(key))
+        if unit is None:
+            raise err(loc + (key,), f"unknown constant of the {spec.model} model; known: {list(units)} (or E, nu)")
+        if unit == "1" and isinstance(value, (int, float)) and not isinstance(value, bool):
+            given[key] = float(value)
+            continue
+        try:
+            given[key] = parse_quantity(value, unit) if isinstance(value, str) else parse_quantity(repr(value), unit)
+        except ValueError as e:
+            raise err(loc + (key,), str(e)) from None
+    if ("E" in given) != ("nu" in given):
+        raise err(loc, "E and nu come together (they replace K and G)")
+    if "E" in given:
+        if "K" in given or "G" in given:
+            raise err(loc, "give E and nu, or K and G, not both")
+        E, nu = given.pop("E"), given.pop("nu")
+        given["K"], given["G"] = E / (3.0 * (1.0 - 2.0 * nu)), E / (2.0 * (1.0 + nu))
+    values = {**_defaults(kind), **base, **given}
+    if "T_fit_lo" not in values and "T_room" in values:
+        values["T_fit_lo"] = values["T_room"]
+    if "T_fit_hi" not in values and "T_melt" in values:
+        values["T_fit_hi"] = values["T_melt"]
+    if blank.temperature is not None:
+        if "T0" not in kind._fields:
+            raise err(
+                ("blank", "temperature"),
+                f"the {spec.model} model does not depend on temperature; leave it out or choose a flow law "
+                "(model = 'johnson_cook', 'hensel_spittel' or 'norton_hoff')",
+            )
+        values["T0"] = blank.temperature
+    missing = [k for k in kind._fields if k not in values]
+    if missing:
+        raise err(loc, f"missing constants {missing} of the {spec.model} model")
+    material = kind(**{k: values[k] for k in kind._fields})
+    if blank.mass_scale != 1.0:
+        material = material._replace(rho0=material.rho0 * blank.mass_scale)
+        if "c" in material._fields:
+            # Mass scaling is an inertia device: the heat capacity per volume rho c stays the real one.
+            material = material._replace(c=material.c / blank.mass_scale)
+    return material, spec.model
+
+
+def _shift(point, offset):
+    return tuple(float(p) for p in point) if offset is None else tuple(p + o for p, o in zip(point, offset))
+
+
+def shape(spec, offset=None) -> geometry.Shape:
+    """The :mod:`jaxforge.geometry` shape of a schema shape, moved by ``offset``."""
+    if isinstance(spec, schema.BoxShape):
+        return geometry.Box(_shift(spec.lo, offset), _shift(spec.hi, offset))
+    if isinstance(spec, schema.CylinderShape):
+        return geometry.Cylinder(_shift(spec.center, offset), spec.radius, spec.length, AXES[spec.axis])
+    if isinstance(spec, schema.ProfileShape):
+        return geometry.Polygon(tuple(_shift(p, offset) for p in spec.points))
+    if isinstance(spec, schema.UnionShape):
+        return geometry.Union(tuple(shape(p, offset) for p in spec.parts))
+    return geometry.Difference(shape(spec.base, offset), shape(spec.cut, offset))
+
+
+def _blank(spec: schema.Blank, dx: float):
+    """``(positions, lo, hi)``: the blank's particle centres and its nominal bounds."""
+    s = spec.shape
+    if isinstance(s, schema.BoxShape):
+        return lattice.block(s.lo, s.hi, dx), np.asarray(s.lo), np.asarray(s.hi)
+    if isinstance(s, schema.CylinderShape):
+        axis = AXES[s.axis]
+        x = lattice.cylinder(s.center, s.radius, s.length, dx, axis=axis)
+        half = np.full(3, s.radius)
+        half[axis] = 0.5 * s.length
+        return x, np.asarray(s.center) - half, np.asarray(s.center) + half
+    v = np.asarray(s.points, float)
+    return lattice.profile(v, dx), v.min(0), v.max(0)
+
+
+def _motion(die: schema.Die):
+    m = die.motion
+    if isinstance(m, schema.FixedMotion):
+        return "fixed"
+    if isinstance(m, schema.VelocityMotion):
+        return "velocity"
+    return (StopForce if m.stops is not None else Force)(axis=tuple(m.axis))
+
+
+def _die_params(spec: DieSpec, die: schema.Die, dim: int, thickness, end_stroke):
+    m = die.motion
+    if isinstance(m, schema.FixedMotion):
+        return spec.make_params(friction=die.friction)
+    if isinstance(m, schema.VelocityMotion):
+        stroke = m.stroke if m.stroke is not None else (end_stroke if end_stroke is not None else math.inf)
+        return spec.make_params(velocity=tuple(m.velocity), stroke=stroke, ramp=m.ramp, friction=die.friction)
+
+    def slab(v):
+        # The engine holds 2D forces and masses per metre of depth (as the scenes do, by dividing).
+        return v / thickness if thickness else v
+
+    force = [slab(f) for f in m.force] if isinstance(m.force, list) else slab(m.force)
+    extra = {}
+    if m.stops is not None:
+        extra = dict(stop_frequency=m.stops.frequency, stop_width=m.stops.width, stop_damping=m.stops.damping)
+    return spec.make_params(
+        mass=slab(m.mass),
+        force=tuple(force) if isinstance(force, list) else force,
+        force_times=None if m.times is None else tuple(m.times),
+        stroke=math.inf if m.stroke is None else m.stroke,
+        friction=die.friction,
+        **extra,
+    )
+
+
+def _speed(die: schema.Die) -> float:
+    return float(np.linalg.norm(die.motion.velocity)) if isinstance(die.motion, schema.VelocityMotion) else 0.0
+
+
+def _domain(spec: schema.SetupSpec, dies, params, lo, hi, dx):
+    corners = [lo, hi]
+    for d, p in zip(dies, params):
+        b_lo, b_hi = (np.asarray(c, float) for c in d.shape.bounds())
+        corners += [b_lo, b_hi]
+        axis, stroke = d.motion.axis(p), d.motion.stroke(p)
+        if axis is not None and np.isfinite(stroke):
+            corners += [b_lo + stroke * axis, b_hi + stroke * axis]
+    c = np.stack(corners)
+    lo, hi = c.min(0), c.max(0)
+    margin = 0.25 * (hi - lo) + 4 * dx
+    return tuple(lo - margin), tuple(hi + margin)
+
+
+def _steps(spec: schema.SetupSpec, dt: float, err) -> tuple[int, int]:
+    end, out = spec.end, spec.outputs
+    if end.steps is not None:
+        total = end.steps
+    else:
+        if end.time is not None:
+            t_end = end.time
+        else:
+            moving = [d for d in spec.die if isinstance(d.motion, schema.VelocityMotion)]
+            if not moving:
+                raise err(
+                    ("end", "stroke"),
+                    "a stroke ends a run of velocity-driven dies, and this file has none; a force-driven die's "
+                    "travel is not known before the run: give end.time or end.steps",
+                )
+            t_end = max(
+                (d.motion.stroke or end.stroke) / _speed(d) + 0.5 * d.motion.ramp for d in moving if _speed(d) > 0
+            )
+        total = int(np.ceil(t_end / dt))
+    if out.save_every is not None:
+        save_every = out.save_every
+        return max(int(np.ceil(total / save_every)), 1) * save_every, save_every
+    frames = out.frames if out.frames is not None else min(DEFAULT_FRAMES, total)
+    save_every = int(np.ceil(max(total, frames) / frames))
+    return frames * save_every, save_every
+
+
+def polygon_area(points) -> float:
+    v = np.asarray(points)
+    return 0.5 * abs(float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])))
+
+
+def build_spec(spec: schema.SetupSpec, path="<setup>", text: str = "") -> Setup:
+    """The :class:`~jaxforge.model.Setup` of a validated file (``path`` and ``text`` name it in errors)."""
+
+    def err(loc, message) -> SetupFileError:
+        return schema.error_at(path, text, loc, message)
+
+    dim, dx, num = spec.dimension, spec.dx, spec.numerics
+    material, model = _material(spec.blank, err)
+    x, lo, hi = _blank(spec.blank, dx)
+    if x.shape[0] == 0:
+        raise err(("blank", "shape"), f"holds no particle centre at dx={dx:g} m; make it larger or dx smaller")
+    h = num.h_factor * dx
+    dies = []
+    for i, d in enumerate(spec.die):
+        try:
+            dies.append(DieSpec(d.name, shape(d.shape, d.position), motion=_motion(d)))
+        except ValueError as e:
+            raise err(("die", i), str(e)) from None
+    try:
+        die_params = tuple(_die_params(s, d, dim, spec.thickness, spec.end.stroke) for s, d in zip(dies, spec.die))
+    except ValueError as e:
+        raise err(("die",), str(e)) from None
+    domain = _domain(spec, dies, die_params, lo, hi, dx) if num.domain is None else (num.domain.lo, num.domain.hi)
+    try:
+        config = Config(
+            dim=dim,
+            domain=domain,
+            cutoff=2.0 * h if num.cutoff is None else num.cutoff,
+            skin=0.3 * dx if num.skin is None else num.skin,
+            dies=tuple(dies),
+            kernel=num.kernel,
+            material_model=model,
+            terms=tuple(num.terms),
+            contact=spec.contact.law,
+            friction=spec.contact.friction_law,
+            gradient_correction=num.gradient_correction,
+            track_energy=num.track_energy,
+            die_ghosts=num.die_ghosts,
+            momentum_correction=num.momentum_correction,
+            **({} if spec.outputs.fields is None else {"save_fields": tuple(spec.outputs.fields)}),
+        )
+    except ValueError as e:
+        raise err(("numerics",), str(e)) from None
+    speed = max([_speed(d) for d in spec.die] + [float(np.linalg.norm(spec.blank.velocity or [0.0]))])
+    dt = num.dt if num.dt is not None else scene_dt(material, h, dx, speed=speed, contact=bool(dies)) * num.dt_scale
+    g = spec.gravity
+    gravity = tuple(g) if isinstance(g, list) else (None if g == 0.0 else (0.0,) * (dim - 1) + (-g,))
+    params = make_params(
+        material=material,
+        dx=dx,
+        dt=dt,
+        dim=dim,
+        h_factor=num.h_factor,
+        gravity=gravity,
+        alpha=num.alpha,
+        beta=num.beta,
+        art_eps=num.art_eps,
+        art_n=num.art_n,
+        contact_stiffness=spec.contact.stiffness,
+        contact_damping=spec.contact.damping,
+        dies=die_params,
+        delta=num.delta,
+    )
+    fields, strata = {}, spec.blank.strata
+    if strata is not None:
+        a = AXES[strata.axis]
+        if a >= dim:
+            raise err(("blank", "strata", "axis"), f"got {strata.axis!r}; a {dim}D blank has axes {list(AXES)[:dim]}")
+        fields["strata"] = jnp.asarray(lattice.strata(x[:, a], lo[a], hi[a] - lo[a], strata.count))
+    v = None if spec.blank.velocity is None else np.asarray(spec.blank.velocity)
+    state = init_state(config, params, x, v=v, fields=fields)
+    n_steps, save_every = _steps(spec, dt, err)
+    oc = spec.outcomes
+    names = [d.name for d in spec.die]
+    closed = 0.0 if oc.closed_position is None else oc.closed_position
+    height = hi[-1] - lo[-1]
+    area = x.shape[0] * dx**dim / height
+    facts = SceneFacts(
+        dx=dx,
+        blank_width=float(hi[0] - lo[0]),
+        blank_height=float(height),
+        blank_bottom=float(lo[-1]),
+        blank_width_lattice=area if dim == 2 else float(np.sqrt(4.0 * area / np.pi)),
+        thickness=spec.thickness,
+        mass_scale=spec.blank.mass_scale,
+        driven_die=None if oc.driven_die is None else names.index(oc.driven_die),
+        fixed_die=None if oc.fixed_die is None else names.index(oc.fixed_die),
+        closure_travel=oc.closure_travel,
+        closed_position=closed,
+        initial_position=None if oc.closure_travel is None else closed + oc.closure_travel,
+        cavity=None if oc.cavity is None else tuple(tuple(p) for p in oc.cavity),
+        cavity_area=None if oc.cavity is None else polygon_area(oc.cavity),
+        cavity_half_width=oc.cavity_half_width,
+        cavity_center_x=oc.cavity_center_x,
+        n_strata=None if strata is None else strata.count,
+        strata_axis=None if strata is None else AXES[strata.axis],
+        details={"setup_file": str(path), "name": spec.name},
+    )
+    return Setup(config, params, state, n_steps, save_every, facts)
+
+
+def build_file(path) -> Setup:
+    """The :class:`~jaxforge.model.Setup` of the setup file ``path``."""
+    spec, text = schema.read(path)
+    return build_spec(spec, path, text)

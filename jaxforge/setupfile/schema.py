@@ -1,0 +1,445 @@
+"""The setup file's schema (pydantic), and reading a file into it with one-line errors.
+
+Every quantity with a dimension is text with its unit (``"10 mm"``), converted by
+:func:`jaxforge.overrides.parse_quantity` to SI; dimensionless ones are plain TOML numbers. Forces and die masses
+of a 2D file are for the slab of the file's ``thickness`` (``N``, ``kg``), or per metre of depth (``N/m``,
+``kg/m``) when it gives none. The layout is documented in ``docs/setup_file.md``.
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+import sys
+from pathlib import Path
+from typing import Annotated, Literal, Optional, Union
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, ValidationInfo, model_validator
+
+from jaxforge import overrides
+from jaxforge.setupfile import SetupFileError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def _ctx(info: ValidationInfo, key: str):
+    return (info.context or {}).get(key)
+
+
+def _quantity(value, info: ValidationInfo, unit: str):
+    if isinstance(value, str):
+        return overrides.parse_quantity(value, unit)
+    allowed = overrides.accepted_units(unit) or [unit]
+    raise ValueError(
+        f"got {value!r} without a unit; write it as text with one of: {', '.join(allowed)}, e.g. '{value} {allowed[0]}'"
+    )
+
+
+def _extensive(value, info: ValidationInfo, unit: str):
+    """A force or mass: for the slab (``unit``) in 3D and in 2D with a thickness, else per metre of depth."""
+    per_metre = _ctx(info, "dim") == 2 and not _ctx(info, "thickness")
+    try:
+        return _quantity(value, info, f"{unit}/m" if per_metre else unit)
+    except ValueError as e:
+        if per_metre:
+            raise ValueError(f"{e} (a 2D file without thickness gives forces and masses per metre of depth)") from None
+        raise
+
+
+def Q(unit: str):
+    """A quantity in ``unit``: text with a unit, converted to ``unit``."""
+    return Annotated[float, BeforeValidator(functools.partial(_quantity, unit=unit))]
+
+
+def Extensive(unit: str):
+    return Annotated[float, BeforeValidator(functools.partial(_extensive, unit=unit))]
+
+
+Length, Time, Speed, Temperature = Q("m"), Q("s"), Q("m/s"), Q("K")
+Force, Mass = Extensive("N"), Extensive("kg")
+
+
+def _point(value, info: ValidationInfo):
+    dim = _ctx(info, "dim")
+    if isinstance(value, list) and dim is not None and len(value) != dim:
+        raise ValueError(f"got {len(value)} coordinates; a point of this {dim}D file has {dim}")
+    return value
+
+
+def _vector(unit: str):
+    return Annotated[list[Q(unit)], BeforeValidator(_point)]
+
+
+Point = _vector("m")
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _need_dim(info: ValidationInfo, dim: int, what: str):
+    if _ctx(info, "dim") not in (None, dim):
+        raise ValueError(f"{what} is {dim}D only; this file is {_ctx(info, 'dim')}D")
+
+
+class BoxShape(_Strict):
+    kind: Literal["box"]
+    lo: Point
+    hi: Point
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if len(self.lo) != len(self.hi) or not all(h > lo for lo, h in zip(self.lo, self.hi)):
+            raise ValueError(f"got lo={self.lo} m, hi={self.hi} m; hi must exceed lo in every coordinate")
+        return self
+
+
+class CylinderShape(_Strict):
+    kind: Literal["cylinder"]
+    center: Point
+    radius: Annotated[Length, Field(gt=0)]
+    length: Annotated[Length, Field(gt=0)]
+    axis: Literal["x", "y", "z"] = "z"
+
+    @model_validator(mode="after")
+    def _three_d(self, info: ValidationInfo):
+        _need_dim(info, 3, "a cylinder")
+        return self
+
+
+class ProfileShape(_Strict):
+    """A closed 2D profile: the polygon through ``points`` (either orientation; the first is not repeated)."""
+
+    kind: Literal["profile"]
+    points: Annotated[list[Point], Field(min_length=3)]
+
+    @model_validator(mode="after")
+    def _two_d(self, info: ValidationInfo):
+        _need_dim(info, 2, "a profile")
+        return self
+
+
+class UnionShape(_Strict):
+    kind: Literal["union"]
+    parts: Annotated[list["DieShape"], Field(min_length=1)]
+
+
+class DifferenceShape(_Strict):
+    kind: Literal["difference"]
+    base: "DieShape"
+    cut: "DieShape"
+
+
+DieShape = Annotated[
+    Union[BoxShape, CylinderShape, ProfileShape, UnionShape, DifferenceShape], Field(discriminator="kind")
+]
+BlankShape = Annotated[Union[BoxShape, CylinderShape, ProfileShape], Field(discriminator="kind")]
+SHAPE_KINDS = ("box", "cylinder", "profile", "union", "difference")
+UnionShape.model_rebuild()
+DifferenceShape.model_rebuild()
+
+
+class Material(_Strict):
+    """A material: a named ``preset`` (:mod:`jaxforge.materials.library`) and/or constants, for ``model``.
+
+    Constants are the model's own (``K``, ``G``, ``rho0``, ...; with their units, e.g. ``"70 GPa"``); ``E`` and
+    ``nu`` may replace ``K`` and ``G``. They are checked against the model in :mod:`jaxforge.setupfile.builder`.
+    """
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+    model: str = "linear_hardening"
+    preset: Optional[str] = None
+
+
+class Stops(_Strict):
+    """Elastic stops at the end of a force-driven die's stroke (:class:`jaxforge.motions.StopForce`)."""
+
+    frequency: Q("rad/s")
+    width: Length
+    damping: Annotated[float, Field(ge=0)] = 1.0
+
+
+class FixedMotion(_Strict):
+    kind: Literal["fixed"]
+
+
+class VelocityMotion(_Strict):
+    kind: Literal["velocity"]
+    velocity: _vector("m/s")
+    stroke: Optional[Annotated[Length, Field(gt=0)]] = None
+    ramp: Annotated[Time, Field(ge=0)] = 0.0
+
+
+class ForceMotion(_Strict):
+    """A press ram: ``force`` along ``axis`` (one value, or a schedule at ``times``), moving ``mass``."""
+
+    kind: Literal["force"]
+    axis: list[float]
+    force: Union[Force, Annotated[list[Force], Field(min_length=1)]]
+    times: Optional[list[Time]] = None
+    mass: Annotated[Mass, Field(gt=0)]
+    stroke: Optional[Annotated[Length, Field(gt=0)]] = None
+    stops: Optional[Stops] = None
+
+    @model_validator(mode="after")
+    def _schedule(self, info: ValidationInfo):
+        dim = _ctx(info, "dim")
+        if dim is not None and len(self.axis) != dim:
+            raise ValueError(f"axis has {len(self.axis)} components; this {dim}D file needs {dim}")
+        values = self.force if isinstance(self.force, list) else [self.force]
+        if (self.times is None and len(values) > 1) or (self.times is not None and len(self.times) != len(values)):
+            raise ValueError(f"a force schedule of {len(values)} values needs times of the same length")
+        if self.stops is not None and self.stroke is None:
+            raise ValueError("stops need the stroke at which the die reaches them")
+        return self
+
+
+Motion = Annotated[Union[FixedMotion, VelocityMotion, ForceMotion], Field(discriminator="kind")]
+MOTION_KINDS = ("fixed", "velocity", "force")
+
+
+class Die(_Strict):
+    name: str
+    shape: DieShape
+    position: Optional[Point] = None
+    friction: Annotated[float, Field(ge=0)] = 0.0
+    motion: Motion = FixedMotion(kind="fixed")
+
+
+class Strata(_Strict):
+    count: Annotated[int, Field(ge=1)]
+    axis: Literal["x", "y", "z"]
+
+
+class Blank(_Strict):
+    shape: BlankShape
+    material: Union[str, Material]
+    temperature: Optional[Temperature] = None
+    velocity: Optional[_vector("m/s")] = None
+    mass_scale: Annotated[float, Field(ge=1)] = 1.0
+    strata: Optional[Strata] = None
+
+
+class End(_Strict):
+    """When the run ends: exactly one of ``time``, ``steps`` or ``stroke`` (the velocity-driven dies' travel)."""
+
+    time: Optional[Annotated[Time, Field(gt=0)]] = None
+    steps: Optional[Annotated[int, Field(ge=1)]] = None
+    stroke: Optional[Annotated[Length, Field(gt=0)]] = None
+
+    @model_validator(mode="after")
+    def _one(self):
+        given = [k for k in ("time", "steps", "stroke") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"got {given or 'none'}; give exactly one of time, steps, stroke")
+        return self
+
+
+class Outputs(_Strict):
+    frames: Optional[Annotated[int, Field(ge=1)]] = None
+    save_every: Optional[Annotated[int, Field(ge=1)]] = None
+    fields: Optional[list[str]] = None
+
+    @model_validator(mode="after")
+    def _one(self):
+        if self.frames is not None and self.save_every is not None:
+            raise ValueError("give frames or save_every, not both")
+        return self
+
+
+class Outcomes(_Strict):
+    """What the outcomes of a run need to know of the forging (:class:`jaxforge.model.SceneFacts`)."""
+
+    driven_die: Optional[str] = None
+    fixed_die: Optional[str] = None
+    closure_travel: Optional[Length] = None
+    closed_position: Optional[Length] = None
+    cavity: Optional[Annotated[list[Point], Field(min_length=3)]] = None
+    cavity_half_width: Optional[Length] = None
+    cavity_center_x: Length = 0.0
+
+
+class Contact(_Strict):
+    law: str = "penalty"
+    friction_law: str = "coulomb"
+    stiffness: Annotated[float, Field(gt=0)] = 1.0
+    damping: Annotated[float, Field(ge=0)] = 0.5
+
+
+class Numerics(_Strict):
+    kernel: str = "wendland_c2"
+    h_factor: Annotated[float, Field(gt=0)] = 1.3
+    dt: Optional[Annotated[Time, Field(gt=0)]] = None
+    dt_scale: Annotated[float, Field(gt=0, le=1)] = 1.0
+    cutoff: Optional[Annotated[Length, Field(gt=0)]] = None
+    skin: Optional[Annotated[Length, Field(ge=0)]] = None
+    domain: Optional[BoxShape] = None
+    terms: list[str] = ["artificial_viscosity"]
+    alpha: float = 1.0
+    beta: float = 1.0
+    art_eps: float = 0.3
+    art_n: float = 4.0
+    delta: float = 0.1
+    die_ghosts: bool = False
+    gradient_correction: bool = False
+    momentum_correction: bool = False
+    track_energy: bool = False
+
+
+class SetupSpec(_Strict):
+    """A whole setup file."""
+
+    dimension: Literal[2, 3]
+    name: Optional[str] = None
+    dx: Annotated[Length, Field(gt=0)]
+    thickness: Optional[Annotated[Length, Field(gt=0)]] = None
+    gravity: Union[Q("m/s^2"), _vector("m/s^2")] = 0.0
+    blank: Blank
+    die: list[Die] = []
+    end: End
+    outputs: Outputs = Outputs()
+    outcomes: Outcomes = Outcomes()
+    contact: Contact = Contact()
+    numerics: Numerics = Numerics()
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if self.thickness is not None and self.dimension == 3:
+            raise ValueError("thickness is for 2D slabs; a 3D file has none")
+        names = [d.name for d in self.die]
+        if len(set(names)) != len(names):
+            raise ValueError(f"die names must be unique, got {names}")
+        for key in ("driven_die", "fixed_die"):
+            given = getattr(self.outcomes, key)
+            if given is not None and given not in names:
+                raise ValueError(f"outcomes.{key} = {given!r} is not a die; dies: {names}")
+        return self
+
+
+# Reading: TOML, then the schema, with errors as one line naming the file, the key and its line.
+
+_HEADER = re.compile(r"^\s*(\[\[?)\s*([^\]]+?)\s*\]\]?\s*(#.*)?$")
+_KEY = re.compile(r"^\s*([A-Za-z0-9_\-\"']+)\s*=")
+
+
+def key_lines(text: str) -> dict[tuple, int]:
+    """Line numbers (1-based) of the tables and ``key =`` lines of a TOML text, by key path (array-of-tables
+    entries by index); keys inside inline tables or arrays get the line of the key that holds them."""
+    lines: dict[tuple, int] = {}
+    counts: dict[tuple, int] = {}
+    table: tuple = ()
+    for i, line in enumerate(text.splitlines(), 1):
+        m = _HEADER.match(line)
+        if m:
+            parts = tuple(p.strip().strip("\"'") for p in m.group(2).split("."))
+            # Inside an array of tables the later headers ([die.motion]) belong to its latest entry.
+            path: tuple = ()
+            for p in parts:
+                path = path + (p,)
+                if path in counts and (len(path) < len(parts) or m.group(1) == "["):
+                    path = path + (counts[path] - 1,)
+            if m.group(1) == "[[":
+                counts[path] = counts.get(path, 0) + 1
+                path = path + (counts[path] - 1,)
+            table = path
+            lines.setdefault(table, i)
+            continue
+        m = _KEY.match(line)
+        if m:
+            lines.setdefault(table + (m.group(1).strip("\"'"),), i)
+    return lines
+
+
+def _is_tag(loc: tuple, i: int) -> bool:
+    """Whether ``loc[i]`` is the branch pydantic names after a shape or motion (``die.shape.box.lo``)."""
+    p, before = loc[i], loc[i - 1] if i else None
+    after_parts = isinstance(before, int) and i > 1 and loc[i - 2] == "parts"
+    return p in SHAPE_KINDS + MOTION_KINDS and (before in ("shape", "motion", "base", "cut", "domain") or after_parts)
+
+
+def _where(loc: tuple, lines: dict) -> tuple[str, int | None]:
+    # Pydantic also names the branch of a union it tried ("list[...]", "float"); the key path is the rest.
+    parts = [
+        p
+        for i, p in enumerate(loc)
+        if not _is_tag(loc, i) and not str(p).startswith(("list[", "float", "str", "function-"))
+    ]
+    text = ""
+    for p in parts:
+        text += f"[{p}]" if isinstance(p, int) else (f".{p}" if text else str(p))
+    for n in range(len(parts), 0, -1):
+        if tuple(parts[:n]) in lines:
+            return text, lines[tuple(parts[:n])]
+    return text, None
+
+
+def _message(err: dict) -> str:
+    msg = err["msg"]
+    for prefix in ("Value error, ", "Assertion failed, "):
+        msg = msg.removeprefix(prefix)
+    kind = err["type"]
+    given = err.get("input")
+    if kind == "extra_forbidden":
+        return f"unknown key (given {overrides.shown(str(given))})"
+    if kind == "missing":
+        return "missing"
+    if kind == "union_tag_invalid":
+        return f"got {err['ctx']['tag']!r}; allowed: {err['ctx']['expected_tags']}"
+    if kind == "literal_error":
+        allowed = (err.get("ctx") or {}).get("expected")
+        return f"got {given!r}; allowed: {allowed}"
+    if kind == "union_tag_not_found":
+        return f"needs a 'kind': {(err.get('ctx') or {}).get('discriminator')}"
+    if msg.startswith("got "):
+        return msg
+    return f"got {overrides.shown(repr(given))}: {msg.lower()}" if given is not None else msg
+
+
+def _error(path: Path, loc: tuple, message: str, lines: dict) -> SetupFileError:
+    key, line = _where(loc, lines)
+    at = f"{path}:{line}" if line else str(path)
+    return SetupFileError(f"{at}: {key}: {message}" if key else f"{at}: {message}")
+
+
+def error_at(path, text: str, loc: tuple, message: str) -> SetupFileError:
+    """A :class:`SetupFileError` for the key at ``loc`` of the file ``path`` (text ``text``)."""
+    return _error(Path(path), loc, message, key_lines(text))
+
+
+def _unknown_keys_first(errors: list[dict]) -> dict:
+    # A union tries every branch; the error that says most is the one whose path goes deepest.
+    return max(errors, key=lambda e: (e["type"] == "extra_forbidden", len(e["loc"])))
+
+
+def parse(path, text: str) -> SetupSpec:
+    """The :class:`SetupSpec` of the TOML ``text`` read from ``path``; a bad file raises :class:`SetupFileError`."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise SetupFileError(f"{path}: not valid TOML: {e}") from None
+    context = {"dim": data.get("dimension") if data.get("dimension") in (2, 3) else None}
+    context["thickness"] = "thickness" in data
+    try:
+        return SetupSpec.model_validate(data, context=context)
+    except ValidationError as e:
+        err = _unknown_keys_first(e.errors())
+        loc = err["loc"] + (("kind",) if err["type"] == "union_tag_invalid" else ())
+        raise _error(path, loc, _message(err), key_lines(text)) from None
+
+
+def read(path) -> tuple[SetupSpec, str]:
+    """The validated file ``path`` and its text."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SetupFileError(f"{path}: no such setup file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise SetupFileError(f"{path}: cannot read it: {e}") from None
+    return parse(path, text), text

@@ -1,0 +1,271 @@
+"""Setup files (jaxforge.setupfile): an exported scene builds the scene's own set-up, array for array, and runs
+to the same result; the example files run; bad input is one line naming the file, the key and its line."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+import jaxforge as jf
+from jaxforge import lattice
+from jaxforge.cli import main
+from jaxforge.motions import ramped_travel
+from jaxforge.scenes import resolve
+from jaxforge.setupfile import SetupFileError, export
+from jaxforge.setupfile.builder import build_spec
+from jaxforge.setupfile.export import differences
+from jaxforge.setupfile.schema import parse
+
+REPO = Path(__file__).resolve().parents[1]
+SETUPS = REPO / "experiments" / "setups"
+PUNCH = SETUPS / "punch_profile_2d.toml"
+
+# Each exportable scene at a small size.
+EXPORTED = {
+    "impression-die-2d": {"dx": 0.04},
+    "impression-die-2d-strata": {"dx": 0.04, "die_stop": "contact", "friction_law": "tresca"},
+    "upsetting-2d": {"dx": 0.04},
+    "upsetting-3d": {"dx": 0.03},
+    "press-2d": {"dx": 0.02},
+    "thin-flash-2d": {},
+    "taylor-bar": {"dx": 1.6e-3},
+}
+NOT_EXPRESSIBLE = {
+    "oscillating-plate": "field(s) ['clamped']",
+    "rubber-rings": "not on one lattice",
+}
+
+
+def _from_text(text: str, name: str = "<test>"):
+    return build_spec(parse(name, text), name, text)
+
+
+@pytest.mark.parametrize("scene", sorted(EXPORTED))
+def test_exported_scene_builds_the_same_setup(scene):
+    values = resolve(scene, EXPORTED[scene])
+    setup = jf.build_scene(scene, **EXPORTED[scene])
+    rebuilt = _from_text(export(scene, values))
+    assert differences(setup, rebuilt) == []
+    # The comparison itself, spelled out for the arrays that matter most.
+    np.testing.assert_array_equal(np.asarray(rebuilt.state.x), np.asarray(setup.state.x))
+    np.testing.assert_array_equal(np.asarray(rebuilt.state.mass), np.asarray(setup.state.mass))
+    assert rebuilt.config.dies == setup.config.dies
+    for a, b in zip(rebuilt.params.dies, setup.params.dies):
+        for u, w in zip(a, b):
+            np.testing.assert_array_equal(np.asarray(u), np.asarray(w))
+    assert (rebuilt.n_steps, rebuilt.save_every) == (setup.n_steps, setup.save_every)
+
+
+def test_differences_sees_a_changed_friction_and_a_changed_blank():
+    setup = jf.build_scene("press-2d", dx=0.02)
+    text = export("press-2d", resolve("press-2d", {"dx": 0.02}))
+    assert "friction = 0.2" in text
+    assert "params.dies[0].friction" in " ".join(
+        differences(setup, _from_text(text.replace("friction = 0.2", "friction = 0.3", 1)))
+    )
+    assert any(d.startswith("state.x") for d in differences(setup, _from_text(text.replace('"50 mm"', '"70 mm"', 1))))
+
+
+@pytest.mark.parametrize("scene", sorted(NOT_EXPRESSIBLE))
+def test_a_scene_the_format_cannot_express_says_why_in_one_line(scene):
+    with pytest.raises(SetupFileError) as e:
+        export(scene, resolve(scene))
+    assert "\n" not in str(e.value)
+    assert str(e.value).startswith(f"scene {scene!r} cannot be written as a setup file") and NOT_EXPRESSIBLE[
+        scene
+    ] in str(e.value)
+
+
+def test_exported_press_runs_to_the_scene_result():
+    setup = jf.build_scene("press-2d", dx=0.02)
+    rebuilt = _from_text(export("press-2d", resolve("press-2d", {"dx": 0.02})))
+    runs = [
+        jf.simulate(s.config, s.params, s.state, n_steps=2 * s.save_every, save_every=s.save_every)
+        for s in (setup, rebuilt)
+    ]
+    for field in ("x", "v", "S", "eps_p", "rho"):
+        np.testing.assert_array_equal(
+            np.asarray(getattr(runs[0].state, field)), np.asarray(getattr(runs[1].state, field))
+        )
+    np.testing.assert_array_equal(np.asarray(runs[0].trajectory.die_force), np.asarray(runs[1].trajectory.die_force))
+    assert float(np.abs(runs[0].state.eps_p).max()) > 0.0 or float(np.abs(runs[0].trajectory.die_force).max()) > 0.0
+
+
+def test_example_impression_die_file_is_the_scene_at_its_defaults():
+    setup = jf.build_scene("impression-die-2d")
+    rebuilt = jf.setupfile.build(SETUPS / "impression_die_2d.toml")
+    assert differences(setup, rebuilt) == []
+    assert (SETUPS / "impression_die_2d.toml").read_text() == export("impression-die-2d", resolve("impression-die-2d"))
+
+
+def test_example_files_run_from_the_command_line(tmp_path, capsys):
+    punch = jf.setupfile.build(PUNCH)
+    steps = punch.save_every
+    assert main(["run", str(PUNCH), "--out", str(tmp_path / "punch"), "--steps", str(steps), "--no-progress"]) == 0
+    with h5py.File(tmp_path / "punch" / "result.h5", "r") as f:
+        assert f.attrs["scene"] == "punch_profile_2d"
+        offset = f["dies/offset"][-1, 1]  # the punch after the last step
+        t = float(f["frames/t"][-1])
+    # The punch follows its prescribed ramp exactly: 2 m/s reached over 0.5 ms.
+    travel, _ = ramped_travel(2.0, 0.5e-3, t)
+    np.testing.assert_allclose(offset, [0.0, -float(travel)], rtol=1e-5, atol=1e-9)
+    imp = SETUPS / "impression_die_2d.toml"
+    every = jf.setupfile.build(imp).save_every
+    assert main(["run", str(imp), "--out", str(tmp_path / "imp"), "--steps", str(every), "--no-progress"]) == 0
+    assert (tmp_path / "imp" / "summary.json").exists()
+
+
+def test_check_prints_the_estimate_and_draws_the_setup(tmp_path, capsys):
+    png = tmp_path / "punch.png"
+    assert main(["check", str(PUNCH), "--png", str(png)]) == 0
+    out = capsys.readouterr().out
+    setup = jf.setupfile.build(PUNCH)
+    assert f"{setup.state.x.shape[0]:,} particles (2D), {setup.n_steps:,} steps" in out and "of memory" in out
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_end_stroke_gives_the_velocity_die_its_stroke_and_the_run_its_time():
+    setup = jf.setupfile.build(PUNCH)
+    p = setup.params.dies[1]
+    assert float(p.stroke) == pytest.approx(0.012)
+    t_end = 0.012 / 2.0 + 0.5 * 0.5e-3
+    assert setup.n_steps * float(setup.params.dt) == pytest.approx(t_end, rel=setup.save_every / setup.n_steps)
+    # The punch's profile is moved by its position: the tip rests on the blank's top face.
+    lo, hi = setup.config.dies[1].shape.bounds()
+    assert lo[1] == pytest.approx(0.04) and hi[1] == pytest.approx(0.085)
+
+
+def test_profile_lattice_fills_the_polygon():
+    square = [(0.0, 0.0), (0.1, 0.0), (0.1, 0.05), (0.0, 0.05)]
+    np.testing.assert_array_equal(lattice.profile(square, 0.01), lattice.block((0.0, 0.0), (0.1, 0.05), 0.01))
+    triangle = [(0.0, 0.0), (0.2, 0.0), (0.0, 0.2)]
+    x = lattice.profile(triangle, 0.01)
+    assert np.all(x[:, 0] + x[:, 1] <= 0.2 + 1e-12)
+    # The area to within half a cell per cell along the 0.28 m hypotenuse.
+    assert abs(x.shape[0] * 0.01**2 - 0.02) <= 0.5 * 28 * 0.01**2
+
+
+def test_a_profile_blank_and_an_explicit_material_build():
+    text = PUNCH.read_text()
+    text = text.replace(
+        'kind = "box"\nlo = ["-40 mm", "0 mm"]\nhi = ["40 mm", "40 mm"]',
+        'kind = "profile"\npoints = [["-40 mm", "0 mm"], ["40 mm", "0 mm"], ["0 mm", "40 mm"]]',
+    )
+    text = text.replace(
+        '[blank.material]\nmodel = "johnson_cook"\npreset = "al6061"',
+        '[blank.material]\nmodel = "linear_hardening"\nE = "70 GPa"\nnu = 0.33\nrho0 = "2.7 g/cm^3"\nsigma_y = "55 MPa"\nH = "1 MPa"',
+    )
+    text = text.replace('temperature = "450 °C"\n', "")
+    setup = _from_text(text)
+    x = np.asarray(setup.state.x)
+    assert np.all(np.abs(x[:, 0]) <= 0.04 - x[:, 1] + 1e-7)
+    assert float(setup.params.material.rho0[0]) == pytest.approx(2700.0)
+    assert float(setup.params.material.K[0]) == pytest.approx(70e9 / (3 * (1 - 0.66)), rel=1e-6)
+
+
+def _punch_with(old: str, new: str) -> str:
+    text = PUNCH.read_text()
+    assert old in text
+    return text.replace(old, new, 1)
+
+
+BAD = [
+    (
+        'dx = "5 mm"',
+        "dx = 0.005",
+        r":5: dx: got 0\.005 without a unit; write it as text with one of: m, cm, mm, e\.g\. '0\.005 m'$",
+    ),
+    ('dx = "5 mm"', 'dx = "5 kg"', r":5: dx: got '5 kg', in 'kg'; accepted units: m, cm, mm$"),
+    (
+        'temperature = "450 °C"',
+        'temperature = "450 °F"',
+        r":10: blank\.temperature: got '450 °F', in '°F'; accepted units: K, degC, °C$",
+    ),
+    ("[blank]\n", '[blank]\ncolour = "red"\n', r":10: blank\.colour: unknown key \(given 'red'\)$"),
+    (
+        'preset = "al6061"',
+        'preset = "al7075"',
+        r":19: blank\.material\.preset: unknown flow material 'al7075'; known flow materials: \[",
+    ),
+    (
+        'kind = "profile"',
+        'kind = "spline"',
+        r":36: die\[1\]\.shape\.kind: got 'spline'; allowed: 'box', 'cylinder', 'profile', 'union', 'difference'$",
+    ),
+    (
+        'lo = ["-40 mm", "0 mm"]',
+        'lo = ["-40 mm", "0 mm", "0 mm"]',
+        r":14: blank\.shape\.lo: got 3 coordinates; a point of this 2D file has 2$",
+    ),
+    (
+        'stroke = "12 mm"',
+        'stroke = "12 mm"\ntime = "5 ms"',
+        r":45: end: got \['time', 'stroke'\]; give exactly one of time, steps, stroke$",
+    ),
+    (
+        'ramp = "0.5 ms"',
+        'ramp = "0.5 ms"\nforce = "2 MN"',
+        r":44: die\[1\]\.motion\.force: unknown key \(given '2 MN'\)$",
+    ),
+    (
+        'model = "johnson_cook"\npreset = "al6061"',
+        'preset = "al6061"',
+        r":10: blank\.temperature: the linear_hardening model does not depend on temperature",
+    ),
+    ("dimension = 2", "dimension = 4", r":3: dimension: got 4; allowed: 2 or 3$"),
+    ("[end]", "[end", r": not valid TOML: Expected ']' at the end of a table declaration \(at line 45, column 5\)$"),
+]
+
+
+@pytest.mark.parametrize("old, new, message", BAD, ids=[b[2][:40] for b in BAD])
+def test_bad_input_is_one_line_naming_the_file_key_and_line(tmp_path, capsys, old, new, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(_punch_with(old, new), encoding="utf-8")
+    assert main(["check", str(path), "--png", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith(f"jaxforge: error: {path}")
+    assert re.search(message, err.strip()), err
+
+
+def test_a_force_without_thickness_is_per_metre(tmp_path, capsys):
+    text = _punch_with('thickness = "10 mm"\n', "")
+    text = text.replace(
+        'kind = "velocity"\nvelocity = ["0 m/s", "-2 m/s"]\nramp = "0.5 ms"',
+        'kind = "force"\naxis = [0, -1]\nforce = "2 MN"\nmass = "10 kg/m"',
+    )
+    path = tmp_path / "f.toml"
+    path.write_text(text.replace('[end]\nstroke = "12 mm"', '[end]\ntime = "1 ms"'), encoding="utf-8")
+    assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert re.search(
+        r"die\[1\]\.motion\.force: got '2 MN', in 'MN'; accepted units: N/m, kN/m, MN/m \(a 2D file without thickness",
+        err,
+    ), err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_missing_file_and_set_with_a_file(tmp_path, capsys):
+    assert main(["run", str(tmp_path / "none.toml")]) == 2
+    assert capsys.readouterr().err.strip() == f"jaxforge: error: {tmp_path / 'none.toml'}: no such setup file"
+    assert main(["run", str(PUNCH), "--set", "dx=1mm"]) == 2
+    assert "for a setup file, edit the file" in capsys.readouterr().err
+
+
+def test_help_and_an_export_error_import_no_pydantic_or_jax():
+    code = (
+        "import sys; from jaxforge.cli import main; rc = main(['scenes', '--export', 'no-such-scene']); "
+        "print(rc, 'pydantic' in sys.modules, 'jax' in sys.modules)"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env={"PYTHONPATH": str(REPO), "PATH": ""},
+    )
+    assert p.stdout.split() == ["2", "False", "False"], p.stderr
