@@ -256,10 +256,10 @@ def test_a_missing_file_and_set_with_a_file(tmp_path, capsys):
     assert "for a setup file, edit the file" in capsys.readouterr().err
 
 
-def test_help_and_an_export_error_import_no_pydantic_or_jax():
+def test_help_an_export_error_and_a_missing_file_import_no_pydantic_or_jax():
     code = (
-        "import sys; from jaxforge.cli import main; rc = main(['scenes', '--export', 'no-such-scene']); "
-        "print(rc, 'pydantic' in sys.modules, 'jax' in sys.modules)"
+        "import sys; from jaxforge.cli import main; rc = main(['scenes', '--export', 'no-such-scene']) + "
+        "main(['check', 'no-such-forging.toml']); print(rc, 'pydantic' in sys.modules, 'jax' in sys.modules)"
     )
     p = subprocess.run(
         [sys.executable, "-c", code],
@@ -268,4 +268,4 @@ def test_help_and_an_export_error_import_no_pydantic_or_jax():
         cwd=REPO,
         env={"PYTHONPATH": str(REPO), "PATH": ""},
     )
-    assert p.stdout.split() == ["2", "False", "False"], p.stderr
+    assert p.stdout.split() == ["4", "False", "False"], p.stderr

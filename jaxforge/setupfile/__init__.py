@@ -25,9 +25,19 @@ def is_setup_file(arg: str) -> bool:
 
 def load(path):
     """The validated :class:`~jaxforge.setupfile.schema.SetupSpec` of the file ``path`` and its text."""
-    from jaxforge.setupfile.schema import read
+    from pathlib import Path
 
-    return read(path)
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SetupFileError(f"{path}: no such setup file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise SetupFileError(f"{path}: cannot read it: {e}") from None
+    # Read before the schema is imported: a missing file is reported without loading pydantic.
+    from jaxforge.setupfile.schema import parse
+
+    return parse(path, text), text
 
 
 def build(path):

@@ -434,12 +434,7 @@ def parse(path, text: str) -> SetupSpec:
 
 
 def read(path) -> tuple[SetupSpec, str]:
-    """The validated file ``path`` and its text."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SetupFileError(f"{path}: no such setup file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise SetupFileError(f"{path}: cannot read it: {e}") from None
-    return parse(path, text), text
+    """The validated file ``path`` and its text (:func:`jaxforge.setupfile.load`)."""
+    from jaxforge.setupfile import load
+
+    return load(path)
