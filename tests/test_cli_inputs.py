@@ -35,7 +35,7 @@ CASES = [
     (["run", "upsetting-2d", "--set", "dx=0.02", "dx=0.03"], r"--set dx is given twice"),
     (["run", "upsetting-2d", "--frobnicate"], r"unrecognized arguments: --frobnicate"),
     ([], r"the following arguments are required: command"),
-    (["frobnicate"], r"invalid choice: 'frobnicate' \(choose from 'run', 'scenes'\)"),
+    (["frobnicate"], r"invalid choice: 'frobnicate' \(choose from 'run', 'scenes', 'check'\)"),
     # malformed numbers
     (["run", "upsetting-2d", "--set", "dx=abc"], r"dx must be a number \[m\], got 'abc'$"),
     (
