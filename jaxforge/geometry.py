@@ -3,12 +3,15 @@
 Shapes are frozen (hashable) dataclasses, so they are static configuration. Each has
 ``sdf(p)`` for one point ``p`` of shape ``(dim,)``; callers ``vmap`` it. Dies translate, so a die
 at offset ``d`` has distance ``shape.sdf(p - d)``. 2D: :class:`Box`, :class:`Polygon`; 3D: :class:`Box`,
-:class:`Cylinder`; both: :class:`Union`, :class:`Difference`.
+:class:`Cylinder`; both: :class:`Union`, :class:`Difference` and :class:`GridSDF`, a signed distance sampled on
+a grid (a die from a CAD mesh, :mod:`jaxforge.mesh_sdf`), whose values may be a traced input.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import hashlib
 from dataclasses import dataclass
 
 import jax
@@ -170,6 +173,109 @@ class Difference(Shape):
 
     def bounds(self):
         return self.base.bounds()
+
+
+def _catmull_rom(t):
+    """Weights of nodes ``i - 1 .. i + 2`` at fraction ``t`` of cell ``i`` (Catmull-Rom: interpolating, C1,
+    exact for quadratics)."""
+    t2, t3 = t * t, t * t * t
+    return 0.5 * jnp.stack([-t3 + 2.0 * t2 - t, 3.0 * t3 - 5.0 * t2 + 2.0, -3.0 * t3 + 4.0 * t2 + t, t3 - t2])
+
+
+def grid_sdf(values, origin, spacing, p, cubic: bool = True):
+    """The signed distance at one point ``p`` ``(dim,)`` interpolated from node ``values`` ``(n_0, ..., n_dim-1)``,
+    node ``(i, j, k)`` at ``origin + spacing (i, j, k)``: Catmull-Rom (``cubic``) or (tri)linear. Beyond the box
+    the stencil can reach, the distance is the value at the nearest point of that box plus the distance to it.
+    Differentiable in ``p`` and in ``values``."""
+    values = jnp.asarray(values, p.dtype)
+    dim = values.ndim
+    reach = 1 if cubic else 0
+    n = jnp.asarray(values.shape, p.dtype)
+    origin = jnp.asarray(origin, p.dtype)
+    lo = origin + reach * spacing
+    hi = origin + (n - 1 - reach) * spacing
+    pc = jnp.clip(p, lo, hi)
+    u = (pc - origin) / spacing
+    cell = jnp.clip(jnp.floor(u), reach, n - 2 - reach)
+    t = u - cell
+    start = (cell - reach).astype(jnp.int32)
+    width = 2 + 2 * reach
+    block = jax.lax.dynamic_slice(values, tuple(start[i] for i in range(dim)), (width,) * dim)
+    weights = [_catmull_rom(t[i]) if cubic else jnp.stack([1.0 - t[i], t[i]]) for i in range(dim)]
+    out = block
+    for w in reversed(weights):
+        out = out @ w
+    return out + safe_norm(p - pc)
+
+
+@dataclass(frozen=True, eq=False)
+class GridSDF(Shape):
+    """A signed distance sampled on a regular grid (:func:`grid_sdf`), e.g. of a die from a CAD mesh
+    (:func:`jaxforge.mesh_sdf.mesh_shape`).
+
+    ``values`` ``(n_0, ..., n_dim-1)`` [m]: node ``(i, j, k)`` at ``origin + spacing (i, j, k)``; a NumPy array
+    (a constant of the compiled step, hashed by its content) or, through :meth:`with_values`, a JAX array that
+    may be traced, so that a loss can be differentiated with respect to the die's shape. ``solid``: the
+    ``(lo, hi)`` box of the solid (:meth:`bounds`). ``cubic``: Catmull-Rom interpolation (its gradient, the die
+    normal, is continuous) or (tri)linear. ``source``: where the grid came from, for ``repr``.
+    """
+
+    values: object
+    origin: tuple[float, ...]
+    spacing: float
+    solid: tuple[tuple[float, ...], tuple[float, ...]]
+    cubic: bool = True
+    source: str = ""
+
+    def __post_init__(self):
+        v = self.values
+        if not isinstance(v, jax.core.Tracer):
+            v = np.asarray(v, float)
+            object.__setattr__(self, "values", v)
+        need = 4 if self.cubic else 2
+        if v.ndim not in (2, 3) or len(self.origin) != v.ndim or min(v.shape) < need:
+            raise ValueError(
+                f"GridSDF needs values of 2 or 3 axes of at least {need} nodes and an origin of that dimension, got "
+                f"values of shape {tuple(v.shape)} and origin {self.origin}"
+            )
+        if not (np.isfinite(self.spacing) and self.spacing > 0):
+            raise ValueError(f"GridSDF spacing must be finite and > 0, got {self.spacing}")
+        digest = hashlib.sha256(v.tobytes()).hexdigest() if isinstance(v, np.ndarray) else None
+        object.__setattr__(self, "_digest", digest)
+
+    @property
+    def dim(self) -> int:
+        return self.values.ndim
+
+    def _key(self):
+        return (tuple(self.values.shape), self.origin, self.spacing, self.solid, self.cubic)
+
+    def __hash__(self):
+        return hash(self._key() + (self._digest or id(self.values),))
+
+    def __eq__(self, other):
+        if type(other) is not GridSDF or self._key() != other._key():
+            return False
+        return self.values is other.values or (self._digest is not None and self._digest == other._digest)
+
+    def __repr__(self):
+        tag = f"sha256={self._digest[:12]}" if self._digest else "traced"
+        return (
+            f"GridSDF({self.source or 'grid'}, shape={tuple(self.values.shape)}, origin={self.origin}, "
+            f"spacing={self.spacing}, cubic={self.cubic}, {tag})"
+        )
+
+    def with_values(self, values) -> "GridSDF":
+        """The same grid with node ``values`` (same shape), e.g. a traced array."""
+        if tuple(jnp.shape(values)) != tuple(self.values.shape):
+            raise ValueError(f"values of shape {tuple(jnp.shape(values))}; this grid has {tuple(self.values.shape)}")
+        return dataclasses.replace(self, values=values)
+
+    def sdf(self, p):
+        return grid_sdf(self.values, self.origin, self.spacing, p, self.cubic)
+
+    def bounds(self):
+        return np.asarray(self.solid[0], float), np.asarray(self.solid[1], float)
 
 
 @functools.lru_cache(maxsize=None)

@@ -12,6 +12,8 @@ the dies at the start and at the end of their strokes, widened by a quarter of i
 from __future__ import annotations
 
 import math
+from pathlib import Path
+from typing import Callable, NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
@@ -124,20 +126,77 @@ def _shift(point, offset):
     return tuple(float(p) for p in point) if offset is None else tuple(p + o for p, o in zip(point, offset))
 
 
-def shape(spec, offset=None) -> geometry.Shape:
-    """The :mod:`jaxforge.geometry` shape of a schema shape, moved by ``offset``."""
+class Cad(NamedTuple):
+    """What reading a shape's CAD file needs: the folder its name is relative to (the setup file's), the
+    particle spacing (the defaults of the mesh grid and the profile tolerance) and how to report an error at
+    the shape's key path ``loc``."""
+
+    folder: Path
+    dx: float
+    err: Callable
+    loc: tuple = ()
+
+    def at(self, *keys) -> "Cad":
+        return self._replace(loc=self.loc + keys)
+
+
+def _cad(call, cad: Cad):
+    from jaxforge.mesh_sdf import CadError
+
+    try:
+        return call()
+    except CadError as e:
+        raise cad.err(cad.loc + ("file",), str(e)) from None
+
+
+def profile_points(spec: schema.ProfileShape, cad: Cad | None) -> tuple:
+    """The vertices of a profile: its points, or the outline read from its file (:mod:`jaxforge.mesh_sdf`)."""
+    if spec.file is None:
+        return tuple(tuple(float(c) for c in p) for p in spec.points)
+    from jaxforge import mesh_sdf
+
+    tol = spec.tolerance if spec.tolerance is not None else 1e-3 * cad.dx
+    return _cad(lambda: mesh_sdf.load_profile(cad.folder / spec.file, spec.unit, tol), cad)
+
+
+def _mesh(spec: schema.MeshShape, offset, cad: Cad) -> geometry.GridSDF:
+    from jaxforge import mesh_sdf
+
+    grid = spec.grid if spec.grid is not None else 0.5 * cad.dx
+    # Exact distances out to 2 dx and the interpolation's reach beyond (docs/setup_file.md).
+    band = max(8, int(np.ceil(2.0 * cad.dx / grid)) + 4)
+    return _cad(
+        lambda: mesh_sdf.mesh_shape(
+            cad.folder / spec.file,
+            grid,
+            unit=spec.unit,
+            offset=offset,
+            repair=spec.repair,
+            band=band,
+            cubic=spec.interpolation == "cubic",
+        ),
+        cad,
+    )
+
+
+def shape(spec, offset=None, cad: Cad | None = None) -> geometry.Shape:
+    """The :mod:`jaxforge.geometry` shape of a schema shape, moved by ``offset``; ``cad`` reads its CAD files."""
     if isinstance(spec, schema.BoxShape):
         return geometry.Box(_shift(spec.lo, offset), _shift(spec.hi, offset))
     if isinstance(spec, schema.CylinderShape):
         return geometry.Cylinder(_shift(spec.center, offset), spec.radius, spec.length, AXES[spec.axis])
     if isinstance(spec, schema.ProfileShape):
-        return geometry.Polygon(tuple(_shift(p, offset) for p in spec.points))
+        return geometry.Polygon(tuple(_shift(p, offset) for p in profile_points(spec, cad)))
+    if isinstance(spec, schema.MeshShape):
+        return _mesh(spec, offset, cad)
     if isinstance(spec, schema.UnionShape):
-        return geometry.Union(tuple(shape(p, offset) for p in spec.parts))
-    return geometry.Difference(shape(spec.base, offset), shape(spec.cut, offset))
+        return geometry.Union(tuple(shape(p, offset, cad and cad.at("parts", i)) for i, p in enumerate(spec.parts)))
+    return geometry.Difference(
+        shape(spec.base, offset, cad and cad.at("base")), shape(spec.cut, offset, cad and cad.at("cut"))
+    )
 
 
-def _blank(spec: schema.Blank, dx: float):
+def _blank(spec: schema.Blank, dx: float, cad: Cad):
     """``(positions, lo, hi)``: the blank's particle centres and its nominal bounds."""
     s = spec.shape
     if isinstance(s, schema.BoxShape):
@@ -148,7 +207,7 @@ def _blank(spec: schema.Blank, dx: float):
         half = np.full(3, s.radius)
         half[axis] = 0.5 * s.length
         return x, np.asarray(s.center) - half, np.asarray(s.center) + half
-    v = np.asarray(s.points, float)
+    v = np.asarray(profile_points(s, cad), float)
     return lattice.profile(v, dx), v.min(0), v.max(0)
 
 
@@ -245,14 +304,15 @@ def build_spec(spec: schema.SetupSpec, path="<setup>", text: str = "") -> Setup:
 
     dim, dx, num = spec.dimension, spec.dx, spec.numerics
     material, model = _material(spec.blank, err)
-    x, lo, hi = _blank(spec.blank, dx)
+    cad = Cad(Path(path).parent, dx, err)
+    x, lo, hi = _blank(spec.blank, dx, cad.at("blank", "shape"))
     if x.shape[0] == 0:
         raise err(("blank", "shape"), f"holds no particle centre at dx={dx:g} m; make it larger or dx smaller")
     h = num.h_factor * dx
     dies = []
     for i, d in enumerate(spec.die):
         try:
-            dies.append(DieSpec(d.name, shape(d.shape, d.position), motion=_motion(d)))
+            dies.append(DieSpec(d.name, shape(d.shape, d.position, cad.at("die", i, "shape")), motion=_motion(d)))
         except ValueError as e:
             raise err(("die", i), str(e)) from None
     try:

@@ -112,15 +112,54 @@ class CylinderShape(_Strict):
         return self
 
 
+def _unit(value, info: ValidationInfo):
+    """A CAD file's length unit (``"mm"``): the length of one file unit [m]."""
+    if not isinstance(value, str):
+        raise ValueError(f"got {value!r}; give the file's length unit as text, e.g. 'mm'")
+    return overrides.parse_quantity(f"1 {value}", "m")
+
+
+FileUnit = Annotated[float, BeforeValidator(_unit)]
+
+
 class ProfileShape(_Strict):
-    """A closed 2D profile: the polygon through ``points`` (either orientation; the first is not repeated)."""
+    """A closed 2D profile: the polygon through ``points`` (either orientation; the first is not repeated), or
+    the one closed outline in a DXF or SVG ``file`` (relative to the setup file) drawn in ``unit``, its curves
+    replaced by chords within ``tolerance`` (default ``dx / 1000``)."""
 
     kind: Literal["profile"]
-    points: Annotated[list[Point], Field(min_length=3)]
+    points: Optional[Annotated[list[Point], Field(min_length=3)]] = None
+    file: Optional[str] = None
+    unit: Optional[FileUnit] = None
+    tolerance: Optional[Annotated[Length, Field(gt=0)]] = None
 
     @model_validator(mode="after")
     def _two_d(self, info: ValidationInfo):
         _need_dim(info, 2, "a profile")
+        if (self.points is None) == (self.file is None):
+            raise ValueError("give points or a file (DXF or SVG), not both")
+        if self.file is not None and self.unit is None:
+            raise ValueError("a profile file needs its length unit, e.g. unit = 'mm'")
+        if self.file is None and (self.unit is not None or self.tolerance is not None):
+            raise ValueError("unit and tolerance are for a profile file")
+        return self
+
+
+class MeshShape(_Strict):
+    """A 3D die from a closed triangle mesh ``file`` (STL, OBJ, PLY, OFF; relative to the setup file) drawn in
+    ``unit``, sampled on a ``grid`` of that spacing (default ``dx / 2``) and interpolated tricubically, or
+    trilinearly with ``interpolation = "linear"``; ``repair`` lets trimesh close small defects."""
+
+    kind: Literal["mesh"]
+    file: str
+    unit: FileUnit
+    grid: Optional[Annotated[Length, Field(gt=0)]] = None
+    repair: bool = False
+    interpolation: Literal["cubic", "linear"] = "cubic"
+
+    @model_validator(mode="after")
+    def _three_d(self, info: ValidationInfo):
+        _need_dim(info, 3, "a mesh")
         return self
 
 
@@ -136,10 +175,10 @@ class DifferenceShape(_Strict):
 
 
 DieShape = Annotated[
-    Union[BoxShape, CylinderShape, ProfileShape, UnionShape, DifferenceShape], Field(discriminator="kind")
+    Union[BoxShape, CylinderShape, ProfileShape, MeshShape, UnionShape, DifferenceShape], Field(discriminator="kind")
 ]
 BlankShape = Annotated[Union[BoxShape, CylinderShape, ProfileShape], Field(discriminator="kind")]
-SHAPE_KINDS = ("box", "cylinder", "profile", "union", "difference")
+SHAPE_KINDS = ("box", "cylinder", "profile", "mesh", "union", "difference")
 UnionShape.model_rebuild()
 DifferenceShape.model_rebuild()
 
