@@ -194,7 +194,7 @@ BAD = [
     (
         'kind = "profile"',
         'kind = "spline"',
-        r":36: die\[1\]\.shape\.kind: got 'spline'; allowed: 'box', 'cylinder', 'profile', 'union', 'difference'$",
+        r":36: die\[1\]\.shape\.kind: got 'spline'; allowed: 'box', 'cylinder', 'profile', 'mesh', 'union', 'difference'$",
     ),
     (
         'lo = ["-40 mm", "0 mm"]',
