@@ -88,11 +88,20 @@ def plastic_strain_spread(outcome) -> jnp.ndarray:
     return safe_div(safe_sqrt(var), mean)
 
 
+def closure_gap(outcome, config: Config, die: int, closed_travel: float, axis=None, *, over_run: bool = False):
+    """The signed distance ``closed - travel`` [m] of the die from its closed position at the end of the run
+    (``over_run=True``: its least over the run). Negative past closure: on elastic stops
+    (:class:`~jaxforge.motions.StopForce`) that is the stops' compression, which grows with the force margin
+    by which the die is held shut, so closure keeps a derivative where :func:`closure_shortfall` is 0."""
+    s = travel(outcome, config, die, axis)
+    return closed_travel - (jnp.max(s) if over_run else s[-1])
+
+
 def impression_outcomes(space):
     """``fn(outcome)``: the objectives of the impression-die scene of the parameter space ``space`` as one
     vector, in this order: peak applied press force [1e5 N] (smooth maximum of width 1e5 N), press work
-    (:func:`applied_work`), closure shortfall at the end and at its least (the least gap), smooth fill
-    fraction and smooth flash mass fraction."""
+    (:func:`applied_work`), the signed closure gap at the end and at its least (:func:`closure_gap`), smooth
+    fill fraction and smooth flash mass fraction."""
     setup, force_per = space.setup, space.force_per
     die, closed = setup.facts.driven_die, setup.facts.closure_travel
     samples = outcomes.cavity_samples(setup)
@@ -103,8 +112,8 @@ def impression_outcomes(space):
             [
                 force_per * peak_force(out, die, width=1e5 / force_per) / 1e5,
                 applied_work(out, setup.config, die),
-                closure_shortfall(out, setup.config, die, closed),
-                closure_shortfall(out, setup.config, die, closed, over_run=True),
+                closure_gap(out, setup.config, die, closed),
+                closure_gap(out, setup.config, die, closed, over_run=True),
                 jnp.mean(outcomes.fill_occupancy(setup, x, smooth=True, samples=samples)),
                 outcomes.flash_mass_fraction(setup, x, out.state.mass, smooth=True),
             ]

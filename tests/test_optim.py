@@ -150,7 +150,7 @@ def test_schedule_blank_and_friction_gradients_match_finite_differences(press):
         knot_times=np.linspace(0.0, t_run, 3),
         blank_fn=scaled_blank,
     )
-    names = ["peak force", "press work", "closure shortfall", "least gap", "fill fraction", "flash mass fraction"]
+    names = ["peak force", "press work", "closure gap", "least gap", "fill fraction", "flash mass fraction"]
     problem = Problem(space, objectives.impression_outcomes(space))
     z = problem.z({"force_knots": [3e5, 6e5, 5e5], "blank_width": 0.64, "blank_height": 0.41, "friction": 0.2})
     jac, fd = np.asarray(problem.jacobian(z)), central_differences(problem, z)

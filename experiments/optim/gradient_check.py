@@ -4,7 +4,7 @@ real moduli, 140 particles), in float64, and the diagnosis of where and why they
 
 Parameters: three force-schedule knots (bounded by an 8e5 N press), the blank height (the scene's own
 ``scaled_blank``, fixed particle count), friction, yield stress and hardening. Objectives: smooth peak
-force, press work, closure shortfall (final and least gap), smooth fill, smooth flash and the spread of
+force, press work, signed closure gap (final and least), smooth fill, smooth flash and the spread of
 plastic strain. The Jacobian is reverse mode (``Problem.jacobian``); each column of the central differences
 takes two runs at +-``--fd-step`` of the normalised parameter. An entry counts as matching when it is within
 2 % of the difference or, for derivatives below 1e-3 of the objective's largest, within 2 % of that floor (a
@@ -80,7 +80,7 @@ FD_STEP = 1e-7
 RTOL = 0.02
 LADDER = [1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8, 1e-8]
 SWITCH_STEPS = [1e-3, 1e-5, 1e-7]
-NAMES = ["peak force", "press work", "closure shortfall", "least gap", "fill", "flash", "strain spread"]
+NAMES = ["peak force", "press work", "closure gap", "least gap", "fill", "flash", "strain spread"]
 FIELDS = ["x", "v", "S", "eps_p"]
 SWITCHES = ["contact", "stick", "plastic", "viscosity"]
 ENGINE_MODULES = (physics, boundary, contact, solver)

@@ -25,7 +25,7 @@ Scenes and boxes (``--box NAME=LO,HI`` changes a bound):
   :func:`~jaxforge.scenes.impression_die.scaled_blank`, fixed particle count), the flow-stress scale (the
   yield stress sigma_y in [44.2, 69.0] MPa, i.e. 0.8-1.25 x Al 6061's 55.2 MPa), friction [0.05, 0.3] and,
   only when the material model keeps a temperature, the blank temperature. Objectives: smooth peak press
-  force, press work, closure shortfall (final and least gap), smooth fill, smooth flash
+  force, press work, signed closure gap (final and least), smooth fill, smooth flash
   (:func:`optim.objectives.impression_outcomes`) and plastic-strain spread, as
   ``experiments/optim/gradient_check.py``.
 * ``component-1-3d`` at its coarsest spacing (dx 0.012 m): piston speed [4.5, 5.5] m/s, piston stroke
@@ -104,7 +104,7 @@ ELASTICITY_MIN = 0.01
 RTOL = 0.2
 MACHINE = "the 2-core AMD EPYC development VM, CPU only"
 
-IMPRESSION_OBJECTIVES = ["peak force", "press work", "closure shortfall", "least gap", "fill", "flash", "strain spread"]
+IMPRESSION_OBJECTIVES = ["peak force", "press work", "closure gap", "least gap", "fill", "flash", "strain spread"]
 COMPONENT_OBJECTIVES = ["peak force", "piston work", "vertical arm fraction", "mean strain", "strain spread"]
 
 # Parameters this script adds to optim.params.KNOWN (handled by ProcessSpace.apply).

@@ -198,7 +198,7 @@ def impression_die_setup(
     contact_law: str = "penalty",
     die_stop: str = "clamp",
     stop_frequency: float = 5.0e3,
-    stop_width: float = 2.0e-5,
+    stop_width: float = 5.0e-4,
 ) -> Setup:
     """Build the impression-die scene (see the module docstring).
 
@@ -208,7 +208,10 @@ def impression_die_setup(
     ``contact_law`` name the die laws (:mod:`jaxforge.contact`; ``friction`` is the Coulomb coefficient or
     the Tresca factor), ``die_stop="contact"`` lands the ram on elastic stops of frequency
     ``stop_frequency`` [rad/s] whose stiffness and damping switch on over ``stop_width`` [m]
-    (:class:`jaxforge.motions.StopForce`) instead of clamping it on them.
+    (:class:`jaxforge.motions.StopForce`) instead of clamping it on them. The width must span several time
+    steps of the ram's landing (``stop_width`` well above ``v dt``): a narrower onset is crossed within one
+    step, so the discrete map keeps the corner the onset was meant to remove. The default 0.5 mm is 7 steps at
+    10 m/s at the coarse spacing (dt 7 us), and moves the die's rest on its stops by ``stop_width / 2``.
 
     ``cutoff_scale >= 1`` widens the neighbour cutoff beyond the kernel support ``2h`` so that
     :func:`scaled_blank` may enlarge the blank (and with it ``h``) by that factor; ``dt_scale <= 1`` shortens
@@ -382,7 +385,13 @@ _PARAMETERS = dict(
         choices=("clamp", "contact"),
     ),
     stop_frequency=Parameter(5.0e3, "rad/s", "frequency of the elastic stops (die_stop='contact')", 1.0, 1e7),
-    stop_width=Parameter(2.0e-5, "m", "width over which the elastic stops switch on (die_stop='contact')", 1e-9, 1e-2),
+    stop_width=Parameter(
+        5.0e-4,
+        "m",
+        "width over which the elastic stops switch on, several steps of the landing (die_stop='contact')",
+        1e-9,
+        1e-2,
+    ),
 )
 
 
