@@ -4,7 +4,8 @@
   constant force or force-schedule knots bounded by a press capacity, blank width and height) with bounds,
   normalised coordinates for optax, and their map onto a scene's ``(Params, State)``.
 * :class:`Problem` and :func:`minimize` (:mod:`optim.problem`): an objective of a rollout as a jitted,
-  differentiable function of the normalised coordinates, the optax loop with progress and error checks, and
+  differentiable function of the normalised coordinates, the optax loop with progress and error checks,
+  :func:`restarted_adam`, Adam whose step halves at each crossing of a penalty loss's kink, and
   :func:`least_feasible`, a bracketed Newton search for the smallest size or flat force meeting a constraint;
   :class:`Smoothed`, the gradient of a Gaussian smoothing of an objective by quadrature over forward runs.
 * :mod:`optim.objectives`: force-stroke misfit, peak force, press work, closure shortfall, plastic-strain
@@ -35,10 +36,12 @@ from optim.problem import (
     Outcome,
     Problem,
     Smoothed,
+    bracket_widths,
     hermite_nodes,
     lbfgsb,
     least_feasible,
     minimize,
+    restarted_adam,
     to_host,
 )
 
@@ -54,6 +57,8 @@ __all__ = [
     "Problem",
     "Smoothed",
     "minimize",
+    "restarted_adam",
+    "bracket_widths",
     "lbfgsb",
     "least_feasible",
     "hermite_nodes",

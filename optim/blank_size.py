@@ -8,19 +8,27 @@ widened for the largest.
 
 The default method (``--method adam``) minimises the exact penalty loss ``height / height0 + penalty * (max(0,
 target - fill) + flash)`` of the smooth fill fraction of the closed cavity and the smooth flash mass fraction
-(:mod:`jaxforge.outcomes`, at the end of the run) with optax's Adam, its step cosine-decayed from ``--lr`` over
-``--iters`` iterations. Once ``penalty`` times d fill / d height exceeds ``1 / height0`` the loss is least at
-the smallest filling height itself (a squared penalty's minimum lies inside the under-filling side); the
-default penalty 5 keeps the gradient on the under-filling side within a few times that on the filling side,
-so that Adam's momentum does not carry it far past the boundary.
+(:mod:`jaxforge.outcomes`, at the end of the run) with Adam restarted at the fill boundary
+(:func:`optim.problem.restarted_adam`). Once ``penalty`` times d fill / d height exceeds ``1 / height0`` the
+loss is least at the smallest filling height itself, where it has a kink (a squared penalty's minimum lies
+inside the under-filling side). So the search is a search for the boundary ``fill = target``, and it uses
+what each iterate's forward value says exactly, which side of the boundary it is on: each time the iterate
+crosses the boundary (fill falls short after filling, or the reverse), Adam is restarted from there with half
+its step (``--lr`` at first), its moments reset. Between crossings Adam's momentum averages the gradient, and
+the step only shrinks once the iterates bracket the boundary, geometrically there as in bisection. The search
+has converged when the last iterate and the last one on the other side of the boundary lie within
+``--htol`` (default 1 mm, dx/40 at the coarse size); the answer is the iterate of least loss.
 
 The gradient (``--gradient smoothed``, default) is that of the loss smoothed by a Gaussian of ``--sigma``
 (1 mm) in height, by Gauss-Hermite quadrature over ``--nodes`` forward runs
 (:class:`optim.problem.Smoothed`): the fill of this discrete map has kinks and jumps on the micrometre scale
 of height, and its reverse-mode derivative (``--gradient reverse``) need not have the sign of its trend over
-a millimetre (``--fd-check``; README). The search has converged when the height has changed by less than
-``--htol`` (default 1 mm, dx/40 at the coarse size) for three iterations; the answer is the iterate of least
-loss.
+a millimetre (``--fd-check``; README). The smoothed loss has no kink, and Adam is restarted at the sign
+changes of its gradient instead, with the same stopping test on the last iterates of either sign. With
+reverse mode the restarts at the boundary do not depend on the gradient: on the filling side the gradient is
+the height term's alone and exact, and on the under-filling side the momentum averages the fill's noisy
+derivative (with the smooth model, ``--model hot``, it scatters about the trend with about its size, and
+has the wrong sign at about a third of the under-filling iterates).
 
 ``--method newton`` solves the boundary ``target - fill(height) = 0`` instead, by
 :func:`optim.problem.least_feasible`: Newton steps on the reverse-mode derivative of the fill, inside a bracket
@@ -46,7 +54,7 @@ prints the same and writes ``optim_blank_size_<size>[_fdcheck].{json,png}`` only
 
     python -m optim.blank_size --quick
     python -m optim.blank_size --quick --out experiments/results
-    python -m optim.blank_size --quick --gradient reverse --out experiments/results/blank_size_reverse
+    python -m optim.blank_size --quick --model hot --force 2e6 --gradient reverse --out experiments/results/blank_size
     python -m optim.blank_size --quick --fd-check 0.355 0.36 0.365 0.37
 
     from optim.blank_size import BlankSizeSettings, find_blank_size
@@ -93,7 +101,7 @@ class BlankSizeSettings:
     max_step: float = common.setting(0.5, "longest Newton step before bracketing (normalised)")
     penalty: float = common.setting(5.0, "fill and flash penalty weight (method adam)")
     iters: int | None = common.setting(None, "most evaluations (default adam 30, newton 12)", type=int)
-    lr: float = common.setting(0.15, "initial Adam step, normalised units (cosine decay)")
+    lr: float = common.setting(0.15, "initial Adam step, normalised units (halved at each boundary crossing)")
     gradient: str = common.setting(
         "smoothed",
         "Adam's gradient: of the loss smoothed over sigma of height (forward runs), or reverse mode",
@@ -109,7 +117,8 @@ QUICK = {"size": "coarse"}
 def blank_problem(setup, *, lo: float, hi: float, target: float, penalty: float) -> tuple[Problem, Problem, Problem]:
     """``(constraint, penalty loss, outcomes)`` problems of the blank height in ``[lo, hi]`` [m], sharing one
     parameter space: the constraint is ``target - smooth fill`` (met where <= 0), the loss that of
-    ``method="adam"``, and the outcomes ``[smooth fill, smooth flash]``."""
+    ``method="adam"`` beside the constraint (``[loss, constraint]``, :func:`optim.problem.minimize`), and the
+    outcomes ``[smooth fill, smooth flash]``."""
     space = ParameterSpace(setup, {"blank_height": (lo, hi)}, blank_fn=scaled_blank)
     h0 = float(setup.facts.blank_height)
     samples = outcomes.cavity_samples(setup)
@@ -124,7 +133,8 @@ def blank_problem(setup, *, lo: float, hi: float, target: float, penalty: float)
 
     def loss(out):
         fill, flash = measures(out)
-        return out.values["blank_height"] / h0 + penalty * (jnp.maximum(target - fill, 0.0) + flash)
+        loss = out.values["blank_height"] / h0 + penalty * (jnp.maximum(target - fill, 0.0) + flash)
+        return jnp.stack([loss, target - fill])
 
     # The rollout's per-step checkpoint alone keeps the stored states small at the scripts' sizes.
     return tuple(Problem(space, fn, checkpoint=False) for fn in (deficit, loss, measures))
@@ -241,7 +251,6 @@ def find_blank_size(settings: BlankSizeSettings | None = None, **changes) -> Bla
         max_step=s.max_step,
         lr=s.lr,
         tolerance=f"{s.htol:g} m of height",
-        moved=f"height changed by less than {s.htol:g} m",
         unit_value=lambda u: s.lo + u * span,
     )
     res = found.res
@@ -399,8 +408,9 @@ def _plot(path, result: BlankSizeResult):
     fx.plot(h, [r["flash"] for r in sweep], "C3x:", label="sweep: flash (hard)")
     fx.set_ylabel("flash mass fraction", color="C3")
     iterate_h = [r["values"]["blank_height"] for r in res.history]
-    if a.method == "newton":
-        ax.plot(iterate_h, [a.target - r["value"] for r in res.history], "k+", ms=9, label="search: fill at iterates")
+    key = "value" if a.method == "newton" else "violation"
+    if all(key in r for r in res.history):
+        ax.plot(iterate_h, [a.target - r[key] for r in res.history], "k+", ms=9, label="search: fill at iterates")
     else:
         ax.plot(iterate_h, [a.target] * len(iterate_h), "k|", ms=12, label="search: iterates")
     ax.axhline(a.target, color="grey", lw=0.5)

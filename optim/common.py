@@ -16,10 +16,8 @@ import sys
 from dataclasses import dataclass, field, fields
 from typing import Any, Callable, NamedTuple
 
-import optax
-
 from jaxforge.scenes import Setup, build
-from optim.problem import OptimResult, least_feasible, minimize
+from optim.problem import OptimResult, least_feasible, minimize, restarted_adam
 
 # Sizes of the impression-die scene for the scripts. The paper's scene (dx = 10 mm, real moduli) needs about
 # 1.4e5 steps of 2240 particles for its 0.08 s; the scripts run it coarser with the elastic moduli scaled down
@@ -179,16 +177,17 @@ class SearchResult:
         }
 
 
-def adam_search(problem, start: dict, *, lr: float, n_iter: int, tol: float, moved: str):
-    """Adam with a step cosine-decayed from ``lr`` over ``n_iter`` iterations, from ``start``, stopping once no
-    normalised coordinate has moved by more than ``tol`` for 3 iterations (``moved`` says that tolerance in
-    the parameters' units). Returns the :class:`~optim.problem.OptimResult` (its best iterate) and the
-    stopping criterion met, or why none was."""
-    optimizer = optax.adam(optax.cosine_decay_schedule(lr, n_iter))
-    res = minimize(problem, start, optimizer=optimizer, n_iter=n_iter, tol=tol, patience=3)
-    if res.converged:
-        return res, f"{moved} for 3 iterations"
-    return res, f"not converged: {n_iter} iterations (best iterate kept)"
+def adam_search(problem, start: dict, *, lr: float, n_iter: int, tol: float, tolerance: str):
+    """Adam restarted with half its step at every crossing of the loss's kink (:func:`~optim.problem.restarted_adam`:
+    the constraint's boundary for a ``[loss, violation]`` problem, else each coordinate's gradient sign), from
+    ``start``, stopping once every coordinate is bracketed within ``tol`` by iterates on either side
+    (``tolerance`` says that in the parameters' units) or is stationary at a bound. Returns the
+    :class:`~optim.problem.OptimResult` (its best iterate) and the stopping criterion met, or why none was."""
+    res = minimize(problem, start, optimizer=restarted_adam(lr), n_iter=n_iter, tol=tol, stop="bracket")
+    if not res.converged:
+        return res, f"not converged: {n_iter} iterations (best iterate kept)"
+    side = "the constraint's boundary" if "violation" in res.history[-1] else "the gradient's sign change"
+    return res, f"the last iterates on either side of {side} within {tolerance}"
 
 
 def report_search(res, criterion: str) -> None:
@@ -217,19 +216,18 @@ def search(
     max_step: float,
     lr: float,
     tolerance: str,
-    moved: str,
     unit_value: Callable,
 ) -> Search:
     """``method`` ``"newton"``: :func:`~optim.problem.least_feasible` on ``constraint`` (converged when its
     bracket is at most ``tol`` wide, normalised; ``tolerance`` says that in the parameter's units); ``"adam"``:
-    :func:`adam_search` on ``loss`` (``moved`` says ``tol`` in the parameters' units). ``unit_value(u)``: the
-    parameter at the normalised bracket end ``u``. Reports the outcome."""
+    :func:`adam_search` on ``loss``, to the same tolerance. ``unit_value(u)``: the parameter at the normalised
+    bracket end ``u``. Reports the outcome."""
     if method == "newton":
         res = least_feasible(constraint, start, tol=tol, max_evals=n_iter, max_step=max_step)
         criterion = f"{res.criterion}, i.e. {tolerance}" if res.converged else res.criterion
         found = Search(res, criterion, [None if u is None else unit_value(u) for u in res.bracket])
     elif method == "adam":
-        found = Search(*adam_search(loss, start, lr=lr, n_iter=n_iter, tol=tol, moved=moved), None)
+        found = Search(*adam_search(loss, start, lr=lr, n_iter=n_iter, tol=tol, tolerance=tolerance), None)
     else:
         raise ValueError(f"method={method!r}; known methods: 'newton', 'adam'")
     report_search(found.res, found.criterion)

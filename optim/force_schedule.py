@@ -16,10 +16,15 @@ converged when the bracket is at most ``--ftol`` wide (default 2 kN); the answer
 premise is checked at the answer: every knot's derivative of the gap must be <= 0 there, which makes the flat
 schedule a first-order (KKT) point of the full ``--knots``-knot problem ``min max(knots) s.t. c <= 0``.
 
-``--method adam`` runs the earlier penalty formulation instead, ``peak / capacity + penalty * (gap / dx)^2``
-(smooth peak of the applied force, gap beyond the closure tolerance) minimised by Adam on the normalised
-knots with a cosine-decayed step from ``--lr``; it stops when no knot has moved by more than ``--ftol`` for
-three iterations, and otherwise reports "not converged" and keeps the best iterate.
+``--method adam`` minimises the exact penalty loss ``peak / capacity + penalty * max(0, c)`` over all the
+knots instead (smooth peak of the applied force, ``c`` the closure constraint above) with Adam restarted at
+the closure boundary (:func:`optim.problem.restarted_adam`): once ``penalty`` times the derivative of ``c``
+exceeds that of the peak, the loss is least on the boundary itself, where it has a kink. Each time the
+iterate crosses the boundary (an open schedule after a closing one, or the reverse, known exactly from the
+run's least gap), Adam is restarted from there with half its step (``--lr`` at first), its moments reset;
+between crossings its momentum averages the gradient. It has converged when every knot of the last iterate
+lies within ``--ftol`` of the last iterate on the other side of the boundary (or rests on a bound with the
+gradient pushing it there); the answer is the iterate of least loss.
 
 The answer is checked against constant-force runs: it must lie between the strongest constant force that
 stays open and the weakest that closes, and it is compared with the least closing constant force
@@ -70,9 +75,9 @@ class ForceScheduleSettings:
     method: str = common.setting("newton", "constraint solve or penalty Adam", choices=("newton", "adam"))
     ftol: float = common.setting(2.0e3, "force tolerance of the stopping test [N]")
     max_step: float = common.setting(0.5, "longest Newton step before bracketing (normalised)")
-    penalty: float = common.setting(1.0e4, "closure-gap penalty weight (method adam)")
-    iters: int | None = common.setting(None, "most evaluations (default newton 12, adam 30; --quick adam 10)", type=int)
-    lr: float = common.setting(0.1, "initial Adam step, normalised units (method adam)")
+    penalty: float = common.setting(10.0, "closure constraint's exact penalty weight (method adam)")
+    iters: int | None = common.setting(None, "most evaluations (default newton 12, adam 30)", type=int)
+    lr: float = common.setting(0.1, "initial Adam step, normalised units, halved at each crossing (method adam)")
 
 
 QUICK = {"size": "coarse"}
@@ -85,7 +90,8 @@ def schedule_problem(
     ``setup`` (which ends at the target time), sharing one parameter space.
 
     The constraint is ``(least gap - closure tolerance) / dx`` (closed where <= 0; the least gap may be
-    negative, the die resting on its stop); the loss that of ``--method adam``. ``checkpoint`` as in
+    negative, the die resting on its stop); the loss that of ``--method adam`` beside the constraint
+    (``[loss, constraint]``, :func:`optim.problem.minimize`). ``checkpoint`` as in
     :class:`Problem` (off: the rollout's per-step checkpoint alone keeps the stored states small at this
     size, and reverse mode is spared one forward pass)."""
     t_run = setup.n_steps * float(setup.params.dt)
@@ -101,8 +107,8 @@ def schedule_problem(
 
     def loss(out):
         peak = per * objectives.peak_force(out, die, width=0.01 * capacity / per)
-        gap = objectives.closure_shortfall(out, setup.config, die, closed - tol, over_run=True)
-        return peak / capacity + penalty * (gap / dx) ** 2
+        c = constraint(out)
+        return jnp.stack([peak / capacity + penalty * jnp.maximum(c, 0.0), c])
 
     return tuple(Problem(space, fn, checkpoint=checkpoint) for fn in (constraint, loss))
 
@@ -207,7 +213,6 @@ def find_force_schedule(settings: ForceScheduleSettings | None = None, **changes
         max_step=s.max_step,
         lr=s.lr,
         tolerance=f"{s.ftol:g} N of force",
-        moved=f"no knot moved by more than {s.ftol:g} N",
         unit_value=lambda u: u * s.capacity,
     )
     res = found.res
@@ -279,8 +284,6 @@ def find_force_schedule(settings: ForceScheduleSettings | None = None, **changes
 def main(argv=None):
     """``python -m optim.force_schedule``: the search and its checks; writes only into ``--out DIR``."""
     settings, args = common.command_line(ForceScheduleSettings, __doc__, argv, quick=QUICK)
-    if args.quick and settings.method == "adam" and settings.iters is None:
-        settings = replace(settings, iters=10)  # the penalty search's smoke test
     result = find_force_schedule(settings)
     record = result.record(common.command("optim.force_schedule", argv))
     common.write_outputs(args.out, f"optim_force_schedule_{settings.size}", record, result.plot)

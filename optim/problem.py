@@ -79,7 +79,7 @@ class Problem:
         self.nbrs = None
         self.n_reallocations = 0
         self._value = jax.jit(self._fn)
-        self._value_and_grad = jax.jit(jax.value_and_grad(self._fn, has_aux=True))
+        self._value_and_grad = jax.jit(jax.value_and_grad(self._lead, has_aux=True))
         self._jacobian = jax.jit(jax.jacrev(self._fn, has_aux=True))
         self._run = jax.jit(self._run_fn)
 
@@ -101,6 +101,10 @@ class Problem:
     def _fn(self, z, nbrs):
         out, overflow = self._outcome(z, nbrs)
         return self.objective(out), (overflow, out.state.diag)
+
+    def _lead(self, z, nbrs):
+        value, aux = self._fn(z, nbrs)
+        return (value if value.ndim == 0 else value[0]), (value, aux)
 
     def _run_fn(self, z, nbrs):
         out, overflow = self._outcome(z, nbrs)
@@ -136,8 +140,9 @@ class Problem:
         return self._call(self._value, z)[0]
 
     def value_and_grad(self, z):
-        """``(objective, d objective / dz)`` at ``z``; the objective must be a scalar."""
-        (value, _), grad = self._call(self._value_and_grad, z, aux=lambda result: result[0][1])
+        """``(objective, d objective / dz)`` at ``z`` for a scalar objective; for a vector one, the derivative
+        of its first entry."""
+        (_, (value, _)), grad = self._call(self._value_and_grad, z, aux=lambda result: result[0][1][1])
         return value, grad
 
     def jacobian(self, z):
@@ -158,10 +163,11 @@ def hermite_nodes(n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 class Smoothed:
-    """The Gaussian smoothing ``f_sigma(z) = E[f(z + sigma eps)]``, ``eps ~ N(0, I)``, of a scalar ``problem``,
-    with its exact gradient ``E[f(z + sigma eps) eps] / sigma`` (Stein's identity), both by Gauss-Hermite
-    quadrature (:func:`hermite_nodes`): ``n_nodes`` per coordinate, their tensor product, one forward run each
-    (no reverse mode).
+    """The Gaussian smoothing ``f_sigma(z) = E[f(z + sigma eps)]``, ``eps ~ N(0, I)``, of a scalar ``problem``
+    (of the first entry of a vector one, the loss of ``[loss, violation]``), with its exact gradient
+    ``E[f(z + sigma eps) eps] / sigma`` (Stein's identity), both by Gauss-Hermite quadrature
+    (:func:`hermite_nodes`): ``n_nodes`` per coordinate, their tensor product, one forward run each (no
+    reverse mode).
 
     For an objective whose discrete map is rough on a scale far below ``sigma`` (kinks and jumps that the
     pathwise derivative cannot see), this gradient follows the trend over ``sigma``; the quadrature is exact
@@ -186,8 +192,88 @@ class Smoothed:
         z = np.asarray(z, float)
         grid = np.array(list(itertools.product(self._nodes, repeat=z.size)))
         weights = np.prod(np.array(list(itertools.product(self._weights, repeat=z.size))), axis=1)
-        f = np.array([float(self.problem.value(jnp.asarray(z + self.sigma * eps))) for eps in grid])
+        f = np.array([np.ravel(self.problem.value(jnp.asarray(z + self.sigma * eps)))[0] for eps in grid], float)
         return jnp.asarray(weights @ f), jnp.asarray((weights * f) @ grid / self.sigma)
+
+
+class RestartedAdamState(NamedTuple):
+    """State of :func:`restarted_adam`, per coordinate: Adam's moments and their counts since the last restart,
+    the step's factor and the sign of the last non-zero gradient."""
+
+    mu: jnp.ndarray
+    nu: jnp.ndarray
+    count: jnp.ndarray
+    scale: jnp.ndarray
+    sign: jnp.ndarray
+
+
+def restarted_adam(
+    learning_rate: float, *, factor: float = 0.5, b1: float = 0.9, b2: float = 0.999, eps: float = 1e-8
+) -> optax.GradientTransformationExtraArgs:
+    """Adam on an array of parameters whose step is cut by ``factor`` each time the iterate crosses a kink of
+    the loss, Adam being restarted there (its moments and bias corrections reset).
+
+    The crossing is seen as a change of ``side``, an extra argument of ``update``: the sign of a constraint's
+    violation at the iterate (> 0 violated), for an exact penalty loss whose kink is the constraint's
+    boundary; all coordinates restart together. Without ``side``, a change of sign of a coordinate's gradient
+    restarts that coordinate alone (for a gradient whose sign can be trusted).
+
+    After a crossing the iterates bracket the kink, and a fresh Adam of the cut step goes back: restarting
+    the moments stops the momentum gathered on one side from carrying the iterate far past it, and makes the
+    first steps after a restart ``learning_rate * scale`` long whatever the gradient's magnitude on that side.
+    Between crossings the momentum averages the gradient as Adam's does. So the step falls only where the
+    iterates bracket the kink, and geometrically there, as in bisection: the step control of Rprop
+    (Riedmiller & Braun 1993), on Adam with its momentum restarted as O'Donoghue & Candes (2015) restart
+    accelerated gradients."""
+    if not 0.0 < factor < 1.0:
+        raise ValueError(f"factor={factor} must lie in (0, 1)")
+
+    def init(params):
+        zeros = jnp.zeros_like(params)
+        return RestartedAdamState(zeros, zeros, jnp.zeros(params.shape, jnp.int32), jnp.ones_like(params), zeros)
+
+    def update(grads, state, params=None, *, side=None):
+        sign = jnp.sign(grads) if side is None else jnp.full_like(grads, jnp.sign(side))
+        flip = sign * state.sign < 0
+        keep = ~flip
+        count = jnp.where(keep, state.count, 0) + 1
+        mu = b1 * jnp.where(keep, state.mu, 0.0) + (1 - b1) * grads
+        nu = b2 * jnp.where(keep, state.nu, 0.0) + (1 - b2) * grads**2
+        scale = jnp.where(flip, factor * state.scale, state.scale)
+        mu_hat = mu / (1 - b1 ** count.astype(mu.dtype))
+        nu_hat = nu / (1 - b2 ** count.astype(nu.dtype))
+        step = -learning_rate * scale * mu_hat / (jnp.sqrt(nu_hat) + eps)
+        return step, RestartedAdamState(mu, nu, count, scale, jnp.where(sign != 0, sign, state.sign))
+
+    return optax.GradientTransformationExtraArgs(init, update)
+
+
+def bracket_widths(history: list) -> np.ndarray:
+    """Per coordinate, how far the latest iterate of ``history`` (:func:`minimize`'s entries, with ``z``,
+    ``grad`` and, for a constrained loss, ``violation``) lies from the latest earlier one on the other side of
+    the kink: of the constraint's boundary where the entries have a ``violation``, else of the coordinate's
+    gradient sign; ``inf`` where no such iterate exists yet. 0 where the coordinate is stationary at the
+    latest iterate: its gradient points out of the box ``[0, 1]`` at a bound, or (without a constraint) is
+    zero. With a constraint that holds only where it is met: a violated iterate is not an answer, whatever
+    the gradient says."""
+    last = history[-1]
+    z, g = np.asarray(last["z"]), np.asarray(last["grad"])
+    constrained = "violation" in last
+    widths = np.full(z.shape, np.inf)
+    for i in range(z.size):
+        pinned = (z[i] <= 0.0 and g[i] > 0) or (z[i] >= 1.0 and g[i] < 0)
+        if (pinned and not (constrained and last["violation"] > 0)) or (g[i] == 0 and not constrained):
+            widths[i] = 0.0
+            continue
+        for h in reversed(history[:-1]):
+            if constrained:
+                other = (h["violation"] > 0) != (last["violation"] > 0)
+            else:
+                other = h["grad"][i] * g[i] < 0
+            if other:
+                widths[i] = abs(z[i] - h["z"][i])
+                break
+    return widths
 
 
 class OptimResult(NamedTuple):
@@ -232,17 +318,29 @@ def minimize(
     n_iter: int = 50,
     tol: float = 1e-4,
     patience: int = 3,
+    stop: str = "moved",
     print_fn: Callable | None = print,
 ) -> OptimResult:
     """Minimise ``problem`` from the physical values ``start`` with an optax optimiser (default Adam, step 0.05
     in normalised units), projecting onto the bounds after every step.
 
-    Stops after ``n_iter`` iterations, or once the largest change of ``z`` has stayed below ``tol`` for
-    ``patience`` iterations in a row. Raises ``ValueError`` for a bad starting point before anything
-    compiles, and :class:`NonFiniteGradient` if the loss or gradient becomes non-finite.
+    The objective is the loss, or ``[loss, violation]`` for an exact penalty loss of a constraint violated
+    where ``violation > 0``: its side of the boundary is then passed to the optimiser's ``update`` as the
+    extra argument ``side`` (:func:`restarted_adam`) and kept in the history.
+
+    Stops after ``n_iter`` iterations, or by the test ``stop``: ``"moved"``, once the largest change of ``z``
+    has stayed below ``tol`` for ``patience`` iterations in a row; ``"bracket"``, once every coordinate is
+    bracketed within ``tol`` (:func:`bracket_widths`: the latest iterate and the latest one on the other side
+    of the constraint's boundary, or of the gradient's sign), or is stationary. Of one coordinate, such a
+    bracket holds the boundary, or a minimum of a loss whose gradient has the sign of its trend. The
+    history's entries keep ``z`` and ``grad`` for that test.
+    Raises ``ValueError`` for a bad starting point or test before anything compiles, and
+    :class:`NonFiniteGradient` if the loss or gradient becomes non-finite.
     """
     if n_iter < 1:
         raise ValueError(f"n_iter={n_iter} must be >= 1")
+    if stop not in ("moved", "bracket"):
+        raise ValueError(f"stop={stop!r}; known tests: 'moved', 'bracket'")
     optimizer = optax.adam(0.05) if optimizer is None else optimizer
     labels = problem.space.labels()
     z = problem.z(start)
@@ -250,21 +348,41 @@ def minimize(
     history, best, still, converged = [], None, 0, False
     t0 = time.perf_counter()
     for it in range(n_iter):
-        loss, grad = problem.value_and_grad(z)
-        loss, g = float(loss), np.asarray(grad)
+        value, grad = problem.value_and_grad(z)
+        value, g = np.atleast_1d(np.asarray(value, float)), np.asarray(grad)
+        loss = float(value[0])
         values = to_host(problem.space.from_unit(z))
         _check_finite(f"iteration {it}", "loss", loss, g, labels, values)
-        history.append({"iteration": it, "loss": loss, "values": values, "grad_norm": float(np.linalg.norm(g))})
+        history.append(
+            {
+                "iteration": it,
+                "loss": loss,
+                "values": values,
+                "grad_norm": float(np.linalg.norm(g)),
+                "z": np.asarray(z, float).tolist(),
+                "grad": g.astype(float).tolist(),
+            }
+        )
+        extra = {}
+        if value.size > 1:
+            history[-1]["violation"] = float(value[1])
+            if isinstance(optimizer, optax.GradientTransformationExtraArgs):
+                extra["side"] = 1.0 if value[1] > 0 else -1.0
         if best is None or loss < best[0]:
             best = (loss, np.asarray(z), values)
+        width = float(np.max(bracket_widths(history))) if stop == "bracket" else None
         if print_fn is not None:
             shown = ", ".join(f"{k}={_fmt(v)}" for k, v in values.items())
-            print_fn(f"iter {it:3d}  loss {loss:.6g}  |grad| {np.linalg.norm(g):.3g}  {shown}")
-        updates, opt_state = optimizer.update(grad, opt_state, z)
+            widest = "" if width is None else f"  bracket {width:.3g}"
+            print_fn(f"iter {it:3d}  loss {loss:.6g}  |grad| {np.linalg.norm(g):.3g}{widest}  {shown}")
+        if width is not None and width <= tol:
+            converged = True
+            break
+        updates, opt_state = optimizer.update(grad, opt_state, z, **extra)
         z_new = optax.projections.projection_box(optax.apply_updates(z, updates), 0.0, 1.0)
         still = still + 1 if float(jnp.max(jnp.abs(z_new - z))) < tol else 0
         z = z_new
-        if still >= patience:
+        if stop == "moved" and still >= patience:
             converged = True
             break
     return OptimResult(best[2], best[1], best[0], history, len(history), converged, time.perf_counter() - t0)

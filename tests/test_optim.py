@@ -23,10 +23,12 @@ from optim import (
     ParameterSpace,
     Problem,
     Smoothed,
+    bracket_widths,
     lbfgsb,
     least_feasible,
     minimize,
     objectives,
+    restarted_adam,
 )
 from optim.calibrate import calibrate, measure_curve
 
@@ -333,6 +335,97 @@ def test_smoothed_gradient_follows_the_trend_of_a_rough_map(knot_space):
     )
     assert res.converged
     np.testing.assert_allclose(res.z, 0.3, atol=0.01)
+
+
+def test_restarted_adam_halves_its_step_at_each_crossing():
+    """Right after a restart Adam's step is +-lr * scale whatever the gradient's size (its moments are reset),
+    and the scale halves at each change of side; between changes the momentum carries on as Adam's does."""
+    opt = restarted_adam(0.1)
+    z = jnp.zeros(2)
+    state = opt.init(z)
+    # (gradient, side): three on one side, two on the other, one back; magnitudes 1e-2 to 1e3.
+    steps = []
+    for g, side in [((1e-2, 1e3), -1), ((2e-2, 5e2), -1), ((1e-2, 1e3), -1), ((-1e3, -1e-2), 1), ((-1.0, -1.0), 1)]:
+        update, state = opt.update(jnp.asarray(g), state, z, side=side)
+        steps.append(np.asarray(update))
+    update, state = opt.update(jnp.asarray((3.0, 0.01)), state, z, side=-1)
+    steps.append(np.asarray(update))
+    np.testing.assert_allclose(steps[0], [-0.1, -0.1], rtol=1e-5)
+    np.testing.assert_allclose(steps[3], [0.05, 0.05], rtol=1e-5)
+    np.testing.assert_allclose(steps[5], [-0.025, -0.025], rtol=1e-5)
+    assert np.all(np.asarray(state.scale) == 0.25)
+    # Between crossings: Adam's bias-corrected step, the same sign, not the restart's.
+    assert np.all(steps[1] < 0) and np.all(steps[4] > 0) and not np.allclose(steps[1], steps[0])
+    # Without ``side`` each coordinate restarts on its own gradient's sign change.
+    state = opt.init(z)
+    _, state = opt.update(jnp.asarray((1.0, 1.0)), state, z)
+    update, state = opt.update(jnp.asarray((-1.0, 2.0)), state, z)
+    assert list(np.asarray(state.scale)) == [0.5, 1.0] and float(update[0]) == pytest.approx(0.05, rel=1e-6)
+
+
+def test_bracket_widths_trust_a_bound_only_where_the_constraint_is_met():
+    """At the lower bound with the gradient pushing down, a coordinate is stationary (width 0) where the
+    constraint is met or there is none, but not at a violated iterate: the penalty's gradient there may have
+    the wrong sign (as reverse mode through a rough map can), and the iterate is no answer."""
+
+    def entry(z, g, violation=None):
+        h = {"z": [z], "grad": [g]}
+        return h if violation is None else {**h, "violation": violation}
+
+    assert bracket_widths([entry(0.5, -1.0, 0.1), entry(0.0, 2.0, 0.3)])[0] == np.inf
+    assert bracket_widths([entry(0.5, -1.0, 0.1), entry(0.0, 2.0, -0.3)])[0] == 0.0
+    assert bracket_widths([entry(0.5, -1.0), entry(0.0, 2.0)])[0] == 0.0
+    # Away from the bounds: the distance to the latest iterate on the other side.
+    history = [entry(0.2, -1.0, 0.1), entry(0.6, 1.0, -0.1), entry(0.5, 1.0, -0.2), entry(0.3, -3.0, 0.05)]
+    assert bracket_widths(history)[0] == pytest.approx(0.2)
+    assert bracket_widths([{k: v for k, v in h.items() if k != "violation"} for h in history])[0] == pytest.approx(0.2)
+
+
+class _Penalty:
+    """A stand-in exact penalty loss (no rollout) of one coordinate, ``[u + 5 max(0, c), c]`` with the
+    constraint ``c = 0.37 - u`` (met from u = 0.37), whose gradient on the violated side is noisy as a reverse-mode
+    one through a rough map can be: the constraint's slope times 1 + N(0, 1), the wrong sign in about one
+    iterate of five; or, ``kink_only``, the loss ``|u - 0.3|`` alone with its exact gradient."""
+
+    def __init__(self, space, kink_only=False, seed=0):
+        self.space, self.kink_only, self.rng = space, kink_only, np.random.default_rng(seed)
+
+    def z(self, values):
+        return self.space.to_unit(values)
+
+    def value_and_grad(self, z):
+        u = float(z[0])
+        if self.kink_only:
+            return jnp.asarray(abs(u - 0.3)), jnp.asarray([np.sign(u - 0.3)])
+        c = 0.37 - u
+        slope = 1.0 - (5.0 * (1.0 + self.rng.normal()) if c > 0 else 0.0)
+        return jnp.asarray([u + 5.0 * max(c, 0.0), c]), jnp.asarray([slope])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_restarted_adam_converges_to_a_kink_by_its_bracket(upset, seed):
+    """From u = 1, restarted Adam must stop by the bracket test with the last iterates on either side of the
+    boundary u = 0.37 within tol, the answer within tol of it, in far fewer iterations than the limit, despite
+    the noisy gradient on the violated side; on |u - 0.3|, with its gradient's sign changes, likewise."""
+    tol = 1e-3
+    space = ParameterSpace(upset, {"sigma_y": (10e6, 300e6)})
+    start = {"sigma_y": 300e6}
+    for problem, kink in ((_Penalty(space, seed=seed), 0.37), (_Penalty(space, kink_only=True), 0.3)):
+        res = minimize(
+            problem, start, optimizer=restarted_adam(0.15), n_iter=60, tol=tol, stop="bracket", print_fn=None
+        )
+        assert res.converged and res.n_iter < 45
+        assert float(bracket_widths(res.history)[0]) <= tol
+        last = res.history[-1]
+        if "violation" in last:
+            other = next(h for h in reversed(res.history) if (h["violation"] > 0) != (last["violation"] > 0))
+        else:
+            other = next(h for h in reversed(res.history) if h["grad"][0] * last["grad"][0] < 0)
+        ends = sorted((last["z"][0], other["z"][0]))
+        assert ends[0] <= kink <= ends[1] and ends[1] - ends[0] <= tol
+        assert abs(float(res.z[0]) - kink) <= tol
+    with pytest.raises(ValueError, match="stop='nearby'"):
+        minimize(problem, start, stop="nearby", print_fn=None)
 
 
 @pytest.mark.parametrize(
