@@ -26,9 +26,9 @@ of height, and its reverse-mode derivative (``--gradient reverse``) need not hav
 a millimetre (``--fd-check``; README). The smoothed loss has no kink, and Adam is restarted at the sign
 changes of its gradient instead, with the same stopping test on the last iterates of either sign. With
 reverse mode the restarts at the boundary do not depend on the gradient: on the filling side the gradient is
-the height term's alone and exact, and on the under-filling side the momentum averages the fill's noisy
-derivative (with the smooth model, ``--model hot``, it scatters about the trend with about its size, and
-has the wrong sign at about a third of the under-filling iterates).
+the height term's alone and exact, and on the under-filling side the momentum averages the fill's
+derivative, which scatters about its trend (with the smooth model, ``--model hot``, by up to about three
+times the trend, and it can have the wrong sign; the history keeps each iterate's gradient).
 
 ``--method newton`` solves the boundary ``target - fill(height) = 0`` instead, by
 :func:`optim.problem.least_feasible`: Newton steps on the reverse-mode derivative of the fill, inside a bracket

@@ -406,7 +406,8 @@ class _Penalty:
 def test_restarted_adam_converges_to_a_kink_by_its_bracket(upset, seed):
     """From u = 1, restarted Adam must stop by the bracket test with the last iterates on either side of the
     boundary u = 0.37 within tol, the answer within tol of it, in far fewer iterations than the limit, despite
-    the noisy gradient on the violated side; on |u - 0.3|, with its gradient's sign changes, likewise."""
+    the noisy gradient on the violated side; on |u - 0.3|, with its gradient's sign changes, likewise. Plain
+    Adam does not."""
     tol = 1e-3
     space = ParameterSpace(upset, {"sigma_y": (10e6, 300e6)})
     start = {"sigma_y": 300e6}
@@ -424,6 +425,11 @@ def test_restarted_adam_converges_to_a_kink_by_its_bracket(upset, seed):
         ends = sorted((last["z"][0], other["z"][0]))
         assert ends[0] <= kink <= ends[1] and ends[1] - ends[0] <= tol
         assert abs(float(res.z[0]) - kink) <= tol
+    # Adam with a constant step keeps stepping across the kink: no bracket that narrow.
+    plain = minimize(
+        _Penalty(space, seed=seed), start, optimizer=optax.adam(0.15), n_iter=60, tol=tol, stop="bracket", print_fn=None
+    )
+    assert not plain.converged
     with pytest.raises(ValueError, match="stop='nearby'"):
         minimize(problem, start, stop="nearby", print_fn=None)
 
