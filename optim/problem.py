@@ -8,7 +8,9 @@ host: on overflow the list is re-allocated with more room and the evaluation rep
 
 :func:`minimize` runs an optax optimiser on ``z`` with the box ``[0, 1]`` projected after every step, prints
 progress, and stops with :class:`NonFiniteGradient` naming the iteration and parameter if a gradient is not
-finite, instead of continuing from NaN. :func:`least_feasible` finds the smallest uniform coordinate at which a
+finite, instead of continuing from NaN. :func:`restarted_adam` is Adam whose step halves, restarting, at each
+crossing of an exact penalty loss's kink, for :func:`minimize`'s stopping test on the bracket of iterates on
+either side (:func:`bracket_widths`). :func:`least_feasible` finds the smallest uniform coordinate at which a
 scalar constraint is met, by a bracketed Newton search on its reverse-mode derivative. :class:`Smoothed` puts
 the gradient of a Gaussian smoothing of an objective, from forward runs, in place of its reverse mode.
 """
@@ -198,7 +200,7 @@ class Smoothed:
 
 class RestartedAdamState(NamedTuple):
     """State of :func:`restarted_adam`, per coordinate: Adam's moments and their counts since the last restart,
-    the step's factor and the sign of the last non-zero gradient."""
+    the step's factor, and the last side (or sign of the last non-zero gradient)."""
 
     mu: jnp.ndarray
     nu: jnp.ndarray
@@ -216,7 +218,8 @@ def restarted_adam(
     The crossing is seen as a change of ``side``, an extra argument of ``update``: the sign of a constraint's
     violation at the iterate (> 0 violated), for an exact penalty loss whose kink is the constraint's
     boundary; all coordinates restart together. Without ``side``, a change of sign of a coordinate's gradient
-    restarts that coordinate alone (for a gradient whose sign can be trusted).
+    restarts that coordinate alone (for a gradient whose sign can be trusted). Other extra arguments are
+    ignored, as optax's chains expect.
 
     After a crossing the iterates bracket the kink, and a fresh Adam of the cut step goes back: restarting
     the moments stops the momentum gathered on one side from carrying the iterate far past it, and makes the
@@ -232,7 +235,7 @@ def restarted_adam(
         zeros = jnp.zeros_like(params)
         return RestartedAdamState(zeros, zeros, jnp.zeros(params.shape, jnp.int32), jnp.ones_like(params), zeros)
 
-    def update(grads, state, params=None, *, side=None):
+    def update(grads, state, params=None, *, side=None, **extra_args):
         sign = jnp.sign(grads) if side is None else jnp.full_like(grads, jnp.sign(side))
         flip = sign * state.sign < 0
         keep = ~flip
@@ -278,8 +281,9 @@ def bracket_widths(history: list) -> np.ndarray:
 
 class OptimResult(NamedTuple):
     """Result of :func:`minimize`: best ``values`` found and their ``z`` and ``loss``; ``history`` holds one
-    dict per iteration (loss, values, gradient norm); ``n_iter`` iterations run; ``converged``: whether
-    the step-size tolerance was met; ``wall_time_s``."""
+    dict per iteration (loss, values, gradient norm; normalised ``z`` and gradient ``grad``, and the
+    ``violation`` of a constrained loss); ``n_iter`` iterations run; ``converged``: whether the stopping test
+    was met; ``wall_time_s``."""
 
     values: dict
     z: np.ndarray
