@@ -230,9 +230,14 @@ class Force(Motion):
             stroke=_scalar(stroke),
         )
 
+    def drive(self, p, t, velocity):
+        """The press's force along the axis at time ``t`` [N] with the die moving at ``velocity`` ``(dim,)``:
+        the schedule ``F(t)`` (a drive with a speed law, :class:`jaxforge.presses.Hydraulic`, overrides it)."""
+        return applied_force(p, t)
+
     def update(self, p, offset, velocity, reaction, t, dt, gravity):
         axis = jnp.asarray(self.axis_direction, offset.dtype)
-        load = applied_force(p, t) + jnp.dot(p.mass * gravity + reaction, axis)
+        load = self.drive(p, t, velocity) + jnp.dot(p.mass * gravity + reaction, axis)
         vel = velocity + dt * (load / p.mass) * axis
         off = offset + dt * vel
         # A finite stroke is a hard stop (the die landing on its counterpart): travel along the axis is capped
@@ -332,7 +337,9 @@ class StopForce(Force):
     def update(self, p, offset, velocity, reaction, t, dt, gravity):
         axis = jnp.asarray(self.axis_direction, offset.dtype)
         load = (
-            applied_force(p, t) + jnp.dot(p.mass * gravity + reaction, axis) - self.stop_reaction(p, offset, velocity)
+            self.drive(p, t, velocity)
+            + jnp.dot(p.mass * gravity + reaction, axis)
+            - self.stop_reaction(p, offset, velocity)
         )
         vel = velocity + dt * (load / p.mass) * axis
         return offset + dt * vel, vel
