@@ -168,7 +168,15 @@ class Crank(Motion):
             raise ValueError(f"die {die!r}: a crank press needs an axis of length {dim}")
 
     def params(
-        self, dim: int, *, stroke, strokes_per_minute, rod_ratio=5.0, start_angle=0.0, tonnage=float("inf"), friction=0.0
+        self,
+        dim: int,
+        *,
+        stroke,
+        strokes_per_minute,
+        rod_ratio=5.0,
+        start_angle=0.0,
+        tonnage=float("inf"),
+        friction=0.0,
     ) -> CrankParams:
         return CrankParams(
             friction=_scalar(friction),

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -23,10 +24,13 @@ import numpy as np
 import pytest
 
 import jaxforge as jf
-from jaxforge import energy, geometry, lattice
+from jaxforge import energy, geometry, lattice, outcomes
 from jaxforge.materials import p_wave_speed
 from jaxforge.model.timestep import scene_dt
 from jaxforge.presses import Crank, Hammer, Hydraulic, crank_stall
+from jaxforge.setupfile import SetupFileError
+from jaxforge.setupfile.builder import build_spec
+from jaxforge.setupfile.schema import parse
 from jaxforge.solver import COURANT
 
 DX, G = 0.01, 9.81
@@ -172,6 +176,15 @@ def test_crank_press_stalls_when_the_reaction_exceeds_its_rating():
     assert crank_stall(config.dies[1].motion, p._replace(tonnage=jnp.asarray(2 * force.max())), tr, 1, dt) is None
 
 
+def test_the_run_summary_reports_the_crank_stall():
+    config, params, run = _crank_into_block()
+    setup = jf.Setup(config, params, run.state, 500, 500)
+    press = outcomes.summarize(setup, run)["press"]["ram"]
+    stall = crank_stall(config.dies[1].motion, params.dies[1], run.trajectory, 1, params.dt)
+    assert press["stall"] == stall and press["rating_N"] == 1.0e6
+    assert press["peak_force_N"] == float(np.max(np.asarray(run.trajectory.die_force)[:, 1, 1]))
+
+
 def test_hammer_blow_energy_goes_into_the_workpiece_and_the_ram():
     mat, mass, blow = jf.al6061(), 100.0, 5.0e3  # per metre of depth: 10 m/s
     motion = Hammer(axis=AXIS)
@@ -214,3 +227,61 @@ def test_a_press_needs_an_axis():
     for cls in (Hydraulic, Crank, Hammer):
         with pytest.raises(ValueError, match="must be a non-zero finite vector"):
             cls(axis=(0.0, 0.0))
+
+
+PUNCH = Path(__file__).resolve().parents[1] / "experiments" / "setups" / "punch_profile_2d.toml"
+VELOCITY = 'kind = "velocity"\nvelocity = ["0 m/s", "-2 m/s"]\nramp = "0.5 ms"'
+PRESSES = {
+    "hydraulic": 'kind = "hydraulic"\naxis = [0, -1]\nforce = "400 kN"\nmass = "200 kg"\nspeed_limit = "5 m/s"',
+    "crank": (
+        'kind = "crank"\naxis = [0, -1]\nstroke = "100 mm"\nstrokes_per_minute = 60\nrod_ratio = 4\n'
+        'start_angle = "1.5 rad"\ntonnage = "300 kN"'
+    ),
+    "hammer": 'kind = "hammer"\naxis = [0, -1]\nmass = "20 kg"\nblow_energy = "250 J"',
+}
+
+
+def _punch(motion: str) -> str:
+    text = PUNCH.read_text()
+    assert VELOCITY in text
+    return text.replace(VELOCITY, motion).replace('[end]\nstroke = "12 mm"', "[end]\nsteps = 10")
+
+
+@pytest.mark.parametrize("kind", sorted(PRESSES))
+def test_setup_file_presses_convert_their_units(kind):
+    setup = build_spec(parse("<test>", _punch(PRESSES[kind])), "<test>")
+    motion, p = setup.config.dies[1].motion, setup.params.dies[1]
+    assert motion.name == kind and tuple(motion.axis_direction) == AXIS
+    slab = 0.01  # the file's thickness: the engine holds 2D forces, masses and energies per metre of depth
+    expected = {
+        "hydraulic": dict(force_values=4e5 / slab, mass=200.0 / slab, speed_limit=5.0),
+        "crank": dict(stroke=0.1, strokes_per_minute=60.0, rod_ratio=4.0, start_angle=1.5, tonnage=3e5 / slab),
+        "hammer": dict(mass=20.0 / slab, blow_energy=250.0 / slab),
+    }[kind]
+    for key, value in expected.items():
+        assert float(np.asarray(getattr(p, key)).ravel()[0]) == pytest.approx(value, rel=1e-6), key
+
+
+@pytest.mark.parametrize(
+    "old, new, message",
+    [
+        ("rod_ratio = 4", "rod_ratio = 1", r"die\[1\]\.motion\.rod_ratio: .*greater than 1"),
+        (
+            "strokes_per_minute = 60",
+            "strokes_per_minute = 0",
+            r"die\[1\]\.motion\.strokes_per_minute: .*greater than 0",
+        ),
+        ('stroke = "100 mm"', 'stroke = "-1 mm"', r"die\[1\]\.motion\.stroke: .*greater than 0"),
+    ],
+)
+def test_setup_file_bad_crank_is_one_line_naming_the_key(old, new, message):
+    with pytest.raises(SetupFileError, match=message) as e:
+        build_spec(parse("<test>", _punch(PRESSES["crank"].replace(old, new))), "<test>")
+    assert "\n" not in str(e.value)
+
+
+def test_setup_file_bad_hydraulic_speed_is_one_line():
+    text = _punch(PRESSES["hydraulic"].replace('"5 m/s"', '"-5 m/s"'))
+    with pytest.raises(SetupFileError, match=r"die\[1\]\.motion\.speed_limit: .*greater than 0") as e:
+        build_spec(parse("<test>", text), "<test>")
+    assert "\n" not in str(e.value)

@@ -32,6 +32,7 @@ from jaxforge.model import Config, DieSpec, SceneFacts, Setup, init_state, make_
 from jaxforge.model.timestep import scene_dt
 from jaxforge.motions import Force, StopForce
 from jaxforge.overrides import parse_quantity
+from jaxforge.presses import Crank, Hammer, Hydraulic
 from jaxforge.setupfile import SetupFileError, schema
 from jaxforge.setupfile.schema import AXES
 
@@ -217,6 +218,12 @@ def _motion(die: schema.Die):
         return "fixed"
     if isinstance(m, schema.VelocityMotion):
         return "velocity"
+    if isinstance(m, schema.CrankMotion):
+        return Crank(axis=tuple(m.axis))
+    if isinstance(m, schema.HammerMotion):
+        return Hammer(axis=tuple(m.axis))
+    if isinstance(m, schema.HydraulicMotion):
+        return Hydraulic(axis=tuple(m.axis), stops=m.stops is not None)
     return (StopForce if m.stops is not None else Force)(axis=tuple(m.axis))
 
 
@@ -229,18 +236,32 @@ def _die_params(spec: DieSpec, die: schema.Die, dim: int, thickness, end_stroke)
         return spec.make_params(velocity=tuple(m.velocity), stroke=stroke, ramp=m.ramp, friction=die.friction)
 
     def slab(v):
-        # The engine holds 2D forces and masses per metre of depth (as the scenes do, by dividing).
+        # The engine holds 2D forces, masses and energies per metre of depth (as the scenes do, by dividing).
         return v / thickness if thickness else v
 
+    stroke = math.inf if getattr(m, "stroke", None) is None else m.stroke
+    if isinstance(m, schema.CrankMotion):
+        return spec.make_params(
+            stroke=m.stroke,
+            strokes_per_minute=m.strokes_per_minute,
+            rod_ratio=m.rod_ratio,
+            start_angle=m.start_angle,
+            tonnage=math.inf if m.tonnage is None else slab(m.tonnage),
+            friction=die.friction,
+        )
+    if isinstance(m, schema.HammerMotion):
+        return spec.make_params(
+            mass=slab(m.mass), blow_energy=slab(m.blow_energy), stroke=stroke, friction=die.friction
+        )
     force = [slab(f) for f in m.force] if isinstance(m.force, list) else slab(m.force)
-    extra = {}
+    extra = {"speed_limit": m.speed_limit} if isinstance(m, schema.HydraulicMotion) else {}
     if m.stops is not None:
-        extra = dict(stop_frequency=m.stops.frequency, stop_width=m.stops.width, stop_damping=m.stops.damping)
+        extra.update(stop_frequency=m.stops.frequency, stop_width=m.stops.width, stop_damping=m.stops.damping)
     return spec.make_params(
         mass=slab(m.mass),
         force=tuple(force) if isinstance(force, list) else force,
         force_times=None if m.times is None else tuple(m.times),
-        stroke=math.inf if m.stroke is None else m.stroke,
+        stroke=stroke,
         friction=die.friction,
         **extra,
     )

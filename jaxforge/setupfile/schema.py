@@ -214,6 +214,12 @@ class VelocityMotion(_Strict):
     ramp: Annotated[Time, Field(ge=0)] = 0.0
 
 
+def _axis_of_dim(axis, info: ValidationInfo):
+    dim = _ctx(info, "dim")
+    if dim is not None and len(axis) != dim:
+        raise ValueError(f"axis has {len(axis)} components; this {dim}D file needs {dim}")
+
+
 class ForceMotion(_Strict):
     """A press ram: ``force`` along ``axis`` (one value, or a schedule at ``times``), moving ``mass``."""
 
@@ -227,9 +233,7 @@ class ForceMotion(_Strict):
 
     @model_validator(mode="after")
     def _schedule(self, info: ValidationInfo):
-        dim = _ctx(info, "dim")
-        if dim is not None and len(self.axis) != dim:
-            raise ValueError(f"axis has {len(self.axis)} components; this {dim}D file needs {dim}")
+        _axis_of_dim(self.axis, info)
         values = self.force if isinstance(self.force, list) else [self.force]
         if (self.times is None and len(values) > 1) or (self.times is not None and len(self.times) != len(values)):
             raise ValueError(f"a force schedule of {len(values)} values needs times of the same length")
@@ -238,8 +242,51 @@ class ForceMotion(_Strict):
         return self
 
 
-Motion = Annotated[Union[FixedMotion, VelocityMotion, ForceMotion], Field(discriminator="kind")]
-MOTION_KINDS = ("fixed", "velocity", "force")
+class HydraulicMotion(ForceMotion):
+    """A hydraulic press (:class:`jaxforge.presses.Hydraulic`): a force-driven ram whose drive falls linearly to
+    zero at ``speed_limit``."""
+
+    kind: Literal["hydraulic"]
+    speed_limit: Annotated[Speed, Field(gt=0)]
+
+
+class CrankMotion(_Strict):
+    """A mechanical crank press (:class:`jaxforge.presses.Crank`); ``start_angle`` from top dead centre."""
+
+    kind: Literal["crank"]
+    axis: list[float]
+    stroke: Annotated[Length, Field(gt=0)]
+    strokes_per_minute: Annotated[float, Field(gt=0)]
+    rod_ratio: Annotated[float, Field(gt=1)] = 5.0
+    start_angle: Q("rad") = 0.0
+    tonnage: Optional[Annotated[Force, Field(gt=0)]] = None
+
+    @model_validator(mode="after")
+    def _axis(self, info: ValidationInfo):
+        _axis_of_dim(self.axis, info)
+        return self
+
+
+class HammerMotion(_Strict):
+    """A drop hammer (:class:`jaxforge.presses.Hammer`): the ram released at time 0 with ``blow_energy``."""
+
+    kind: Literal["hammer"]
+    axis: list[float]
+    mass: Annotated[Mass, Field(gt=0)]
+    blow_energy: Annotated[Extensive("J"), Field(gt=0)]
+    stroke: Optional[Annotated[Length, Field(gt=0)]] = None
+
+    @model_validator(mode="after")
+    def _axis(self, info: ValidationInfo):
+        _axis_of_dim(self.axis, info)
+        return self
+
+
+Motion = Annotated[
+    Union[FixedMotion, VelocityMotion, ForceMotion, HydraulicMotion, CrankMotion, HammerMotion],
+    Field(discriminator="kind"),
+]
+MOTION_KINDS = ("fixed", "velocity", "force", "hydraulic", "crank", "hammer")
 
 
 class Die(_Strict):
@@ -406,7 +453,7 @@ def _where(loc: tuple, lines: dict) -> tuple[str, int | None]:
     parts = [
         p
         for i, p in enumerate(loc)
-        if not _is_tag(loc, i) and not str(p).startswith(("list[", "float", "str", "function-"))
+        if not _is_tag(loc, i) and str(p) not in ("float", "str") and not str(p).startswith(("list[", "function-"))
     ]
     text = ""
     for p in parts:
