@@ -285,3 +285,13 @@ def test_setup_file_bad_hydraulic_speed_is_one_line():
     with pytest.raises(SetupFileError, match=r"die\[1\]\.motion\.speed_limit: .*greater than 0") as e:
         build_spec(parse("<test>", text), "<test>")
     assert "\n" not in str(e.value)
+
+
+def test_setup_file_time_step_resolves_a_hydraulic_droop():
+    # 40 MN/m on 20 t/m with a 1 mm/s limit: the droop's rate F / (M v_max) = 2e6 1/s sets the step.
+    text = _punch(PRESSES["hydraulic"].replace('"5 m/s"', '"1 mm/s"'))
+    setup = build_spec(parse("<test>", text), "<test>")
+    rate = (4e5 / 0.01) / ((200.0 / 0.01) * 1e-3)
+    assert setup.config.dies[1].motion.frequency(setup.params.dies[1]) == pytest.approx(rate, rel=1e-6)
+    assert float(setup.params.dt) == pytest.approx(0.45 / rate, rel=1e-6)
+    assert float(setup.params.dt) <= jf.stable_dt(setup.config, setup.params, setup.state)

@@ -4,7 +4,8 @@ lattice (:mod:`jaxforge.lattice`), dies as :mod:`jaxforge.geometry` shapes with 
 ``init_state``.
 
 Choices made here (documented in ``docs/setup_file.md``): the time step defaults to
-:func:`jaxforge.model.timestep.scene_dt` for the fastest die or the blank's initial speed; the neighbour
+:func:`jaxforge.model.timestep.scene_dt` for the fastest die or the blank's initial speed, shortened to resolve
+a die's own frequency (``Motion.frequency``: elastic stops, a hydraulic drive's droop); the neighbour
 cutoff to the kernel support ``2 h`` and the skin to ``0.3 dx``; the domain to the box holding the blank and
 the dies at the start and at the end of their strokes, widened by a quarter of its size and four spacings.
 """
@@ -29,7 +30,7 @@ from jaxforge.materials import (
     get_material_model,
 )
 from jaxforge.model import Config, DieSpec, SceneFacts, Setup, init_state, make_params
-from jaxforge.model.timestep import scene_dt
+from jaxforge.model.timestep import CONTACT_OMEGA_DT, scene_dt
 from jaxforge.motions import Force, StopForce
 from jaxforge.overrides import parse_quantity
 from jaxforge.presses import Crank, Hammer, Hydraulic
@@ -361,8 +362,13 @@ def build_spec(spec: schema.SetupSpec, path="<setup>", text: str = "") -> Setup:
         )
     except ValueError as e:
         raise err(("numerics",), str(e)) from None
-    speed = max([_speed(d) for d in spec.die] + [float(np.linalg.norm(spec.blank.velocity or [0.0]))])
-    dt = num.dt if num.dt is not None else scene_dt(material, h, dx, speed=speed, contact=bool(dies)) * num.dt_scale
+    speeds = [s.motion.max_speed(p) for s, p in zip(dies, die_params)]
+    speed = max(speeds + [_speed(d) for d in spec.die] + [float(np.linalg.norm(spec.blank.velocity or [0.0]))])
+    dt = num.dt
+    if dt is None:
+        # A die's own dynamics (elastic stops, a hydraulic drive's droop) bound the step as in stable_dt.
+        own = [0.9 * CONTACT_OMEGA_DT / f for f in (s.motion.frequency(p) for s, p in zip(dies, die_params)) if f > 0]
+        dt = min([scene_dt(material, h, dx, speed=speed, contact=bool(dies))] + own) * num.dt_scale
     g = spec.gravity
     gravity = tuple(g) if isinstance(g, list) else (None if g == 0.0 else (0.0,) * (dim - 1) + (-g,))
     params = make_params(
