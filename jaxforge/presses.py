@@ -205,8 +205,8 @@ class Crank(Motion):
             raise ValueError(f"die {die}: rod_ratio {float(p.rod_ratio)} (rod length / crank radius) must be > 1")
 
     def max_speed(self, p) -> float:
-        # The slider-crank speed omega r |sin(theta) (1 + cos(theta) / sqrt(lambda^2 - sin^2 theta))| is below this.
-        return float(np.pi * p.strokes_per_minute / 60.0 * p.stroke * (1.0 + 1.0 / np.sqrt(p.rod_ratio**2 - 1.0)))
+        # |ds/dtheta| = r |sin(theta)| |1 + cos(theta) / sqrt(lambda^2 - sin^2 theta)| <= r (1 + 1 / lambda).
+        return float(np.pi * p.strokes_per_minute / 60.0 * p.stroke * (1.0 + 1.0 / p.rod_ratio))
 
     def axis(self, p) -> np.ndarray | None:
         return np.asarray(self.axis_direction, float)
