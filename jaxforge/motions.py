@@ -21,7 +21,8 @@ A new motion is one class in one file, registered with :func:`register_motion`::
         name: ClassVar[str] = "oscillating"
         ...
 
-The step reads only these methods, so nothing else changes. The work a die does on the workpiece is
+The step reads only these methods, so nothing else changes. The presses forges use (hydraulic, crank, drop
+hammer) are registered this way in :mod:`jaxforge.presses`. The work a die does on the workpiece is
 ``-reaction . velocity`` whatever its motion (:func:`jaxforge.energy.press_work`).
 """
 
