@@ -4,7 +4,8 @@ lattice (:mod:`jaxforge.lattice`), dies as :mod:`jaxforge.geometry` shapes with 
 ``init_state``.
 
 Choices made here (documented in ``docs/setup_file.md``): the time step defaults to
-:func:`jaxforge.model.timestep.scene_dt` for the fastest die or the blank's initial speed; the neighbour
+:func:`jaxforge.model.timestep.scene_dt` for the fastest die or the blank's initial speed, shortened to resolve
+a die's own frequency (``Motion.frequency``: elastic stops, a hydraulic drive's droop); the neighbour
 cutoff to the kernel support ``2 h`` and the skin to ``0.3 dx``; the domain to the box holding the blank and
 the dies at the start and at the end of their strokes, widened by a quarter of its size and four spacings.
 """
@@ -29,9 +30,10 @@ from jaxforge.materials import (
     get_material_model,
 )
 from jaxforge.model import Config, DieSpec, SceneFacts, Setup, init_state, make_params
-from jaxforge.model.timestep import scene_dt
+from jaxforge.model.timestep import CONTACT_OMEGA_DT, scene_dt
 from jaxforge.motions import Force, StopForce
 from jaxforge.overrides import parse_quantity
+from jaxforge.presses import Crank, Hammer, Hydraulic
 from jaxforge.setupfile import SetupFileError, schema
 from jaxforge.setupfile.schema import AXES
 
@@ -217,6 +219,12 @@ def _motion(die: schema.Die):
         return "fixed"
     if isinstance(m, schema.VelocityMotion):
         return "velocity"
+    if isinstance(m, schema.CrankMotion):
+        return Crank(axis=tuple(m.axis))
+    if isinstance(m, schema.HammerMotion):
+        return Hammer(axis=tuple(m.axis))
+    if isinstance(m, schema.HydraulicMotion):
+        return Hydraulic(axis=tuple(m.axis), stops=m.stops is not None)
     return (StopForce if m.stops is not None else Force)(axis=tuple(m.axis))
 
 
@@ -229,18 +237,32 @@ def _die_params(spec: DieSpec, die: schema.Die, dim: int, thickness, end_stroke)
         return spec.make_params(velocity=tuple(m.velocity), stroke=stroke, ramp=m.ramp, friction=die.friction)
 
     def slab(v):
-        # The engine holds 2D forces and masses per metre of depth (as the scenes do, by dividing).
+        # The engine holds 2D forces, masses and energies per metre of depth (as the scenes do, by dividing).
         return v / thickness if thickness else v
 
+    stroke = math.inf if getattr(m, "stroke", None) is None else m.stroke
+    if isinstance(m, schema.CrankMotion):
+        return spec.make_params(
+            stroke=m.stroke,
+            strokes_per_minute=m.strokes_per_minute,
+            rod_ratio=m.rod_ratio,
+            start_angle=m.start_angle,
+            tonnage=math.inf if m.tonnage is None else slab(m.tonnage),
+            friction=die.friction,
+        )
+    if isinstance(m, schema.HammerMotion):
+        return spec.make_params(
+            mass=slab(m.mass), blow_energy=slab(m.blow_energy), stroke=stroke, friction=die.friction
+        )
     force = [slab(f) for f in m.force] if isinstance(m.force, list) else slab(m.force)
-    extra = {}
+    extra = {"speed_limit": m.speed_limit} if isinstance(m, schema.HydraulicMotion) else {}
     if m.stops is not None:
-        extra = dict(stop_frequency=m.stops.frequency, stop_width=m.stops.width, stop_damping=m.stops.damping)
+        extra.update(stop_frequency=m.stops.frequency, stop_width=m.stops.width, stop_damping=m.stops.damping)
     return spec.make_params(
         mass=slab(m.mass),
         force=tuple(force) if isinstance(force, list) else force,
         force_times=None if m.times is None else tuple(m.times),
-        stroke=math.inf if m.stroke is None else m.stroke,
+        stroke=stroke,
         friction=die.friction,
         **extra,
     )
@@ -340,8 +362,13 @@ def build_spec(spec: schema.SetupSpec, path="<setup>", text: str = "") -> Setup:
         )
     except ValueError as e:
         raise err(("numerics",), str(e)) from None
-    speed = max([_speed(d) for d in spec.die] + [float(np.linalg.norm(spec.blank.velocity or [0.0]))])
-    dt = num.dt if num.dt is not None else scene_dt(material, h, dx, speed=speed, contact=bool(dies)) * num.dt_scale
+    speeds = [s.motion.max_speed(p) for s, p in zip(dies, die_params)]
+    speed = max(speeds + [_speed(d) for d in spec.die] + [float(np.linalg.norm(spec.blank.velocity or [0.0]))])
+    dt = num.dt
+    if dt is None:
+        # A die's own dynamics (elastic stops, a hydraulic drive's droop) bound the step as in stable_dt.
+        own = [0.9 * CONTACT_OMEGA_DT / f for f in (s.motion.frequency(p) for s, p in zip(dies, die_params)) if f > 0]
+        dt = min([scene_dt(material, h, dx, speed=speed, contact=bool(dies))] + own) * num.dt_scale
     g = spec.gravity
     gravity = tuple(g) if isinstance(g, list) else (None if g == 0.0 else (0.0,) * (dim - 1) + (-g,))
     params = make_params(
