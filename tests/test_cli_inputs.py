@@ -270,11 +270,18 @@ def test_command_line_answers_without_importing_jax():
     assert p.stdout.strip() == "[]", p.stdout + p.stderr
 
 
-def test_scene_catalogue_is_current():
+def test_scene_catalogue_is_current(monkeypatch):
     """catalogue.json (read by the command line without importing the scenes) holds what the scenes register,
-    for these very sources; if not: python -m jaxforge.scenes.catalogue."""
+    for these very sources; if not: python -m jaxforge.scenes.catalogue. A name registered by other code in
+    this process (here a law defined in this test module) is not a built-in one and stays out of it."""
     import json
 
+    from jaxforge.contact import base
+
+    class UsersLaw(base.FrictionLaw):
+        name = "users_law"
+
+    monkeypatch.setitem(base.FRICTION_LAWS, UsersLaw.name, UsersLaw)
     assert json.loads(catalogue.PATH.read_text()) == catalogue.entries()
     assert catalogue.load() is not None
 

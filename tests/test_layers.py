@@ -14,12 +14,12 @@ PACKAGE = Path(__file__).resolve().parent.parent / "jaxforge"
 LAYERS = (
     ("safe", "errors", "kernels", "lattice", "registry", "convergence", "jaxmd", "estimate"),
     ("geometry", "physics", "contact", "motions", "materials"),
-    ("boundary", "terms", "die_mesh"),
+    ("boundary", "terms", "die_mesh", "mesh_sdf"),
     ("model",),
     ("energy",),
     ("solver",),
-    ("scenes", "outcomes"),
-    ("io", "plots", "overrides"),
+    ("scenes", "outcomes", "presses"),
+    ("io", "plots", "overrides", "setupfile"),
     ("cli", ""),
 )
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import importlib
 import json
 from pathlib import Path
 
@@ -62,6 +63,19 @@ def load() -> dict[str, scenes.Scene] | None:
     return _read()
 
 
+def _builtin_names(p: scenes.Parameter) -> list[str]:
+    """The names ``p`` allows that jaxforge itself defines (not those registered by a user's code in this
+    process): its fixed ``choices`` and the registry entries defined in a ``jaxforge`` module."""
+    names = set(p.choices)
+    if p.registry is not None:
+        module, table = p.registry.split(":")
+        for name, entry in getattr(importlib.import_module(module), table).items():
+            defined = entry.__module__ if isinstance(entry, type) or callable(entry) else type(entry).__module__
+            if defined.split(".")[0] == "jaxforge":
+                names.add(name)
+    return sorted(names)
+
+
 def entries() -> dict:
     """The catalogue's contents from the registered built-in scenes (imports them)."""
     scenes._load_builtin()
@@ -72,7 +86,7 @@ def entries() -> dict:
                 "help": sc.help,
                 "parameters": {
                     k: {"default": p.default, "unit": p.unit, "help": p.help, "lo": p.lo, "hi": p.hi}
-                    | ({"choices": p.names(), "registry": p.registry} if p.names() else {})
+                    | ({"choices": _builtin_names(p), "registry": p.registry} if p.names() else {})
                     for k, p in sc.parameters.items()
                 },
             }
