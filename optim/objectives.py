@@ -69,15 +69,24 @@ def applied_work(outcome, config: Config, die: int) -> jnp.ndarray:
     return jnp.sum(applied(outcome, die) * ds)
 
 
+def closure_gap(outcome, config: Config, die: int, closed_travel: float, axis=None, *, over_run: bool = False):
+    """The signed distance ``closed - travel`` [m] of the die from its closed position at the end of the run
+    (``over_run=True``: its least over the run). Negative past closure: on elastic stops
+    (:class:`~jaxforge.motions.StopForce`) that is the stops' compression, which grows with the force margin
+    by which the die is held shut, so closure keeps a derivative where :func:`closure_shortfall` is 0."""
+    s = travel(outcome, config, die, axis)
+    return closed_travel - (jnp.max(s) if over_run else s[-1])
+
+
 def closure_shortfall(
     outcome, config: Config, die: int, closed_travel: float, axis=None, *, over_run: bool = False
 ) -> jnp.ndarray:
-    """How far the die still is from its closed position at the end of the run, ``max(0, closed - travel)`` [m].
+    """How far the die still is from its closed position at the end of the run, ``max(0, closed - travel)`` [m]
+    (:func:`closure_gap` clipped at 0).
 
     ``over_run=True``: the smallest such gap over the run instead, so that a die that reached closure and
     sprang back (the full cavity's elastic reaction exceeding the press force) counts as closed."""
-    s = travel(outcome, config, die, axis)
-    return jnp.maximum(closed_travel - (jnp.max(s) if over_run else s[-1]), 0.0)
+    return jnp.maximum(closure_gap(outcome, config, die, closed_travel, axis, over_run=over_run), 0.0)
 
 
 def plastic_strain_spread(outcome) -> jnp.ndarray:
@@ -86,15 +95,6 @@ def plastic_strain_spread(outcome) -> jnp.ndarray:
     mean = jnp.sum(m * e) / jnp.sum(m)
     var = jnp.sum(m * (e - mean) ** 2) / jnp.sum(m)
     return safe_div(safe_sqrt(var), mean)
-
-
-def closure_gap(outcome, config: Config, die: int, closed_travel: float, axis=None, *, over_run: bool = False):
-    """The signed distance ``closed - travel`` [m] of the die from its closed position at the end of the run
-    (``over_run=True``: its least over the run). Negative past closure: on elastic stops
-    (:class:`~jaxforge.motions.StopForce`) that is the stops' compression, which grows with the force margin
-    by which the die is held shut, so closure keeps a derivative where :func:`closure_shortfall` is 0."""
-    s = travel(outcome, config, die, axis)
-    return closed_travel - (jnp.max(s) if over_run else s[-1])
 
 
 def impression_outcomes(space):

@@ -12,6 +12,7 @@ without importing them, so that the command line lists scenes and checks inputs 
 from __future__ import annotations
 
 import difflib
+import importlib
 import sys
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Callable
@@ -75,12 +76,16 @@ class Parameter:
 
     def names(self) -> list[str]:
         """The allowed text values (none: any text), sorted."""
-        names = set(self.choices)
-        if self.registry is not None:
-            module, table = self.registry.split(":")
-            if module in sys.modules:
-                names |= set(getattr(sys.modules[module], table))
-        return sorted(names)
+        return sorted(set(self.choices) | set(self.registered()))
+
+    def registered(self, load: bool = False) -> dict:
+        """The live table of ``registry`` (empty without one), if its module is imported or ``load``."""
+        if self.registry is None:
+            return {}
+        module, table = self.registry.split(":")
+        if module not in sys.modules and not load:
+            return {}
+        return getattr(importlib.import_module(module), table)
 
     def allowed(self) -> str:
         """The closed range as text with the unit, e.g. ``0.0001 to 1.0 m``."""
@@ -204,8 +209,6 @@ _BUILTIN = ("upsetting", "validation", "press", "impression_die", "components", 
 
 
 def _load_builtin():
-    import importlib
-
     for mod in _BUILTIN:
         importlib.import_module(f"jaxforge.scenes.{mod}")
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import importlib
 import json
 from pathlib import Path
 
@@ -67,12 +66,10 @@ def _builtin_names(p: scenes.Parameter) -> list[str]:
     """The names ``p`` allows that jaxforge itself defines (not those registered by a user's code in this
     process): its fixed ``choices`` and the registry entries defined in a ``jaxforge`` module."""
     names = set(p.choices)
-    if p.registry is not None:
-        module, table = p.registry.split(":")
-        for name, entry in getattr(importlib.import_module(module), table).items():
-            defined = entry.__module__ if isinstance(entry, type) or callable(entry) else type(entry).__module__
-            if defined.split(".")[0] == "jaxforge":
-                names.add(name)
+    for name, entry in p.registered(load=True).items():
+        defined = entry.__module__ if isinstance(entry, type) or callable(entry) else type(entry).__module__
+        if defined.split(".")[0] == "jaxforge":
+            names.add(name)
     return sorted(names)
 
 
